@@ -22,6 +22,8 @@ from typing import Any
 import yaml
 from pydrake.common.yaml import yaml_load_typed
 
+from .scenario_climber import ClimberSpec
+from .scenario_tactile import TactileSpec
 from .scenario_tp import TaskPrioritySpec
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
@@ -148,6 +150,10 @@ class Scenario:
     base_tracking: list[BaseTrackingSpec] = dc.field(default_factory=list)
     # Application task_priority: the controller's tasks and references (scenario_tp.py).
     task_priority: list[TaskPrioritySpec] = dc.field(default_factory=list)
+    # Applications tactile_*: the experiment's settings (scenario_tactile.py).
+    tactile: list[TactileSpec] = dc.field(default_factory=list)
+    # Applications climber_*: the climbing run's settings (scenario_climber.py).
+    climber: list[ClimberSpec] = dc.field(default_factory=list)
 
 
 def _type_name(tp: Any) -> str:

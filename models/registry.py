@@ -416,6 +416,10 @@ def _entries() -> list[ModelInfo]:
                 _UraFile(f"grippers/{name}.sdf"),
             )
         )
+    # --- tactile models (cables, tubes, fixtures) ---
+    # --- end tactile models ---
+    # --- climber models ---
+    # --- end climber models ---
     return models
 
 
