@@ -23,6 +23,7 @@ import yaml
 from pydrake.common.yaml import yaml_load_typed
 
 from .scenario_climber import ClimberSpec
+from .scenario_perception import DepthCameraSpec, MovingObstacleSpec, PerceptionSpec
 from .scenario_tactile import TactileSpec
 from .scenario_tp import TaskPrioritySpec
 
@@ -150,6 +151,10 @@ class Scenario:
     base_tracking: list[BaseTrackingSpec] = dc.field(default_factory=list)
     # Application task_priority: the controller's tasks and references (scenario_tp.py).
     task_priority: list[TaskPrioritySpec] = dc.field(default_factory=list)
+    # Depth cameras, scripted obstacles and environment clouds (scenario_perception.py).
+    cameras: list[DepthCameraSpec] = dc.field(default_factory=list)
+    moving_obstacles: list[MovingObstacleSpec] = dc.field(default_factory=list)
+    perception: list[PerceptionSpec] = dc.field(default_factory=list)
     # Applications tactile_*: the experiment's settings (scenario_tactile.py).
     tactile: list[TactileSpec] = dc.field(default_factory=list)
     # Applications climber_*: the climbing run's settings (scenario_climber.py).
@@ -262,6 +267,50 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     return scenario
 
 
+def _validate_perception(scenario: Scenario, errors: list[str]) -> None:
+    cams = [c.name for c in scenario.cameras]
+    for i, c in enumerate(scenario.cameras):
+        at = f"cameras[{i}]"
+        if not c.name or cams.count(c.name) > 1:
+            errors.append(f"{at}.name: give each camera a unique name, got '{c.name}'")
+        if len(c.position) != 3 or len(c.target) != 3:
+            errors.append(f"{at}: position and target need 3 values each [m]")
+        elif sum((a - b) ** 2 for a, b in zip(c.position, c.target, strict=True)) < 1e-12:
+            errors.append(f"{at}: position and target coincide")
+        if c.width <= 0 or c.height <= 0:
+            errors.append(f"{at}: width and height must be > 0 [px]")
+        if not 0.0 < c.fov_y_deg < 180.0:
+            errors.append(f"{at}.fov_y_deg: must be in (0, 180), got {c.fov_y_deg}")
+        if not 0.0 < c.z_near < c.z_far:
+            errors.append(f"{at}: need 0 < z_near < z_far, got {c.z_near}, {c.z_far}")
+        if c.period <= 0:
+            errors.append(f"{at}.period: must be > 0 [s], got {c.period}")
+    for i, o in enumerate(scenario.moving_obstacles):
+        at = f"moving_obstacles[{i}]"
+        if not o.name:
+            errors.append(f"{at}.name: required (it names the model instance)")
+        if len(o.times) < 2 or len(o.times) != len(o.positions):
+            errors.append(f"{at}: need >= 2 times and one positions row per time (got "
+                          f"{len(o.times)} times, {len(o.positions)} rows)")
+        elif any(b <= a for a, b in zip(o.times, o.times[1:], strict=False)):
+            errors.append(f"{at}.times: must be strictly increasing, got {o.times}")
+        if any(len(row) != 3 for row in o.positions):
+            errors.append(f"{at}.positions: each row is (x, y, z) [m]")
+    names = [p.name for p in scenario.perception]
+    for i, p in enumerate(scenario.perception):
+        at = f"perception[{i}]"
+        if not p.name or names.count(p.name) > 1:
+            errors.append(f"{at}.name: give each cloud a unique name, got '{p.name}'")
+        if p.camera and p.camera not in cams:
+            errors.append(f"{at}.camera: '{p.camera}' is not a camera; cameras: {cams}")
+        if len(p.plane.center) != 3 or len(p.plane.size) != 2:
+            errors.append(f"{at}.plane: center needs 3 values, size 2 [m]")
+        elif any(v > 0 for v in p.plane.size) and not p.plane.spacing > 0:
+            errors.append(f"{at}.plane.spacing: must be > 0 [m]")
+        if not p.camera and not all(v > 0 for v in p.plane.size):
+            errors.append(f"{at}: give a camera or a plane (size > 0)")
+
+
 def validate_scenario(scenario: Scenario, where: str = "<scenario>") -> None:
     """Semantic checks that do not need the model registry (those happen in make_station)."""
     errors: list[str] = []
@@ -316,5 +365,6 @@ def validate_scenario(scenario: Scenario, where: str = "<scenario>") -> None:
                           "and a duration > 0")
         if b.position_noise_std < 0:
             errors.append(f"base_tracking[{i}].position_noise_std: must be >= 0")
+    _validate_perception(scenario, errors)
     if errors:
         raise ScenarioError(f"{where}:\n  " + "\n  ".join(errors))

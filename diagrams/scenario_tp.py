@@ -30,7 +30,8 @@ import dataclasses as dc
 import math
 
 # Task types of TaskSpec.type.
-TASK_TYPES = ("joint_trajectory", "end_effector", "joint_limits", "singularity")
+TASK_TYPES = ("joint_trajectory", "end_effector", "joint_limits", "singularity",
+              "collision_avoidance")
 # Reference kinds of JointReferenceSpec.kind / CartesianReferenceSpec.kind.
 REFERENCE_KINDS = ("poly5", "linear", "cubic_spline")
 
@@ -123,6 +124,30 @@ class TaskSpec:
     sigma_upper: float = 0.06
     # "sigma_min" (σ_min(J), Eq. 4.63) or "manipulability".
     measure: str = "sigma_min"
+
+    # --- collision_avoidance (Eq. 4.68-4.72): one row per monitored link
+    # Robots of a composite task (their links watch each other: inter-robot SCA); empty ->
+    # [robot].
+    robots: list[str] = dc.field(default_factory=list)
+    # Monitored links, "link" (every robot) or "robot::link"; empty -> all but each root.
+    links: list[str] = dc.field(default_factory=list)
+    # Environment activation band and barrier limit [m] (0 <= d_safe < d_min < d_max).
+    d_min: float = 0.2
+    d_max: float = 0.4
+    d_safe: float = 0.05
+    # The same for self / inter-robot collisions; NaN -> the environment values.
+    d_min_self: float = math.nan
+    d_max_self: float = math.nan
+    d_safe_self: float = math.nan
+    # K of the barrier K / (f - d_safe) [m²/s] and its cap [m/s].
+    ca_gain: float = 0.02
+    max_rate: float = 0.5
+    # Name of the scenario's ``perception`` cloud used as the environment ("" -> none).
+    environment_cloud: str = ""
+    self_collision: bool = True
+    # Points sampled per link for the self cloud; Bernstein order of the RDF weights.
+    self_points: int = 48
+    rdf_order: int = 8
 
 
 @dc.dataclass

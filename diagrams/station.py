@@ -18,7 +18,11 @@ port                      kind   meaning
 ``R.torque_measured``     out    (n,) joint torques applied by the actuators [N m]
 ========================  =====  ===========================================================
 
-n is the number of controlled joints (RobotInfo.joint_names, in that order).
+n is the number of controlled joints (RobotInfo.joint_names, in that order). For every
+``cameras`` entry C the station also exports ``C.point_cloud`` (a Drake PointCloud [m] in the
+world frame; simulation: a rendered depth camera; hardware: Drake
+``lcmt_point_cloud`` messages), and ``moving_obstacles`` are simulated bodies following their
+scripted paths (see :mod:`.station_perception`).
 
 Simulation backend: a discrete MultibodyPlant + SceneGraph; each robot gets a discrete driver
 (:class:`SimJointDriver`) feeding the plant's implicit PD actuators, plus gravity compensation
@@ -55,6 +59,13 @@ from ura.systems.drivers.joint_driver import BODY_VELOCITY, JointMap, command_si
 from ura.systems.drivers.sim_joint_driver import SimJointDriver
 
 from .scenario import RobotSpec, Scenario, ScenarioError
+from .station_perception import (
+    add_camera_lcm,
+    add_camera_sim,
+    add_obstacle_drive,
+    add_obstacle_model,
+    check_obstacles,
+)
 
 # Gains for joints that are held, not controlled (e.g. Panda fingers) [N/m], [N s/m].
 _HELD_KP = 200.0
@@ -499,10 +510,19 @@ def make_station(
             _set_default_positions(plant, instance, robot)
         for robot in robots.values():
             _set_gains(plant, plant.GetModelInstanceByName(robot.name), robot)
+        check_obstacles(scenario)
+        for i, obstacle in enumerate(scenario.moving_obstacles):
+            add_obstacle_model(plant, obstacle, f"moving_obstacles[{i}]")
         plant.Finalize()
         for robot in robots.values():
             station._keep_alive.append(_add_sim_robot(
                 builder, plant, plant.GetModelInstanceByName(robot.name), robot, period))
+        for obstacle in scenario.moving_obstacles:
+            add_obstacle_drive(builder, plant, obstacle)
+    for camera in scenario.cameras:
+        cloud = (add_camera_lcm(builder, lcm, camera) if hardware
+                 else add_camera_sim(builder, scene_graph, camera))
+        builder.ExportOutput(cloud, f"{camera.name}.point_cloud")
 
     if meshcat is not None:
         params = MeshcatVisualizerParams(role=Role.kIllustration,

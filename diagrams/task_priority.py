@@ -392,6 +392,7 @@ class BuiltTask:
     lower: np.ndarray | None = None  # joint_limits: the task's limits (n,)
     upper: np.ndarray | None = None
     mask: np.ndarray | None = None
+    cloud: Any = None  # collision_avoidance: its EnvironmentCloud (when it has one)
 
 
 @dc.dataclass
@@ -420,6 +421,8 @@ class BuiltController:
 
 
 def _robots_of(ts: TaskSpec) -> list[str]:
+    if ts.type == "collision_avoidance":
+        return list(ts.robots) or [ts.robot]
     if ts.type == "end_effector":
         keys = [c.frame or ts.robot for c in ts.cartesian_references]
         return [k.partition("::")[0] for k in keys] + ([ts.robot] if ts.robot else [])
@@ -494,6 +497,11 @@ def _build_task(where: str, level: int, ts: TaskSpec, station: Station,
                                     f"{names[j]} = {q[j]:.4g} not in [{lower[j]:.4g}, "
                                     f"{upper[j]:.4g}]")
             built = BuiltTask(ts, where, level, task, (ts.robot,), lower=lower, upper=upper)
+        elif ts.type == "collision_avoidance":
+            from .collision_avoidance import build_collision_task
+
+            task = build_collision_task(label, ts, station)
+            built = BuiltTask(ts, where, level, task, tuple(r.name for r in task.robots))
         else:  # singularity
             station.robot(ts.robot)
             key = ts.frame or ts.robot
@@ -716,6 +724,7 @@ def build_task_priority_diagram(
             raise ScenarioError(f"task_priority[{ctrl.index}]: {exc}") from None
         ctrl.system = system
         systems[ctrl.name] = system
+        _add_collision_inputs(builder, station, scenario, ctrl, meshcat)
         for port in ("u", "level_scale"):
             loggers[f"{ctrl.name}.{port}"] = add_logger(
                 builder, system.GetOutputPort(port), f"{ctrl.name}.{port}", period)
@@ -739,6 +748,39 @@ def build_task_priority_diagram(
     app.metrics = lambda data: task_priority_metrics(controllers, data)
     app.plot = lambda path, data, title: plot_task_priority(path, controllers, data, title)
     return app
+
+
+def _add_collision_inputs(builder: DiagramBuilder, station: Station, scenario: Scenario,
+                          ctrl: BuiltController, meshcat: Meshcat | None) -> None:
+    """Environment clouds (and the Meshcat drawing) of the controller's CA tasks."""
+    from .collision_avoidance import CollisionAvoidanceVisualizer, add_environment_cloud
+
+    for bt in ctrl.tasks:
+        if bt.spec.type != "collision_avoidance":
+            continue
+        task = _core(bt.task)
+        cloud = None
+        if bt.spec.environment_cloud:
+            cloud = add_environment_cloud(builder, station, scenario, bt.spec.environment_cloud,
+                                          task, bt.where)
+            builder.Connect(cloud.points, ctrl.system.GetInputPort(f"{task.name}.points_W"))
+            bt.cloud = cloud
+        if meshcat is None:
+            continue
+        # one drawing per camera frame (at most 20 Hz without a camera)
+        period = (cloud.pipeline.period if cloud is not None and cloud.pipeline is not None
+                  else max(scenario.visualization_period, 0.05))
+        viz = builder.AddNamedSystem(f"{task.name}.visualizer",
+                                     CollisionAvoidanceVisualizer(meshcat, task, period))
+        for robot in task.robots:
+            builder.Connect(station.GetOutputPort(f"{robot.name}.position_measured"),
+                            viz.GetInputPort(f"{robot.name}.q"))
+        if cloud is not None:
+            builder.Connect(cloud.points, viz.GetInputPort("points_W"))
+            if cloud.raw is not None:
+                builder.Connect(cloud.raw, viz.GetInputPort("raw_W"))
+            if cloud.spurious is not None:
+                builder.Connect(cloud.spurious, viz.GetInputPort("spurious_W"))
 
 
 def _draw_references(meshcat: Meshcat, controllers: Sequence[BuiltController],
@@ -885,6 +927,11 @@ def task_priority_metrics(controllers: Sequence[BuiltController], data: Logs) ->
                         k = layout.joint_names.index(entry["joint"])
                         entry["without_inequality_tasks_range"] = [float(qf[:, k].min()),
                                                                    float(qf[:, k].max())]
+            elif bt.spec.type == "collision_avoidance":
+                from .collision_avoidance import ca_metrics
+
+                m.update(ca_metrics(_core(bt.task), data,
+                                    ctrl.system.step_times_s if ctrl.system else ()))
             else:  # singularity
                 e = data[f"{name}.error"][:, 0]
                 measure = _core(bt.task).target - e
@@ -1096,6 +1143,27 @@ def _panels(ctrl: BuiltController, data: Logs) -> list[list[Callable[[Any], None
                 _style(ax, f"{name}: joints within the task's limits",
                        "(q - q⁻) / (q⁺ - q⁻) [-]")
             add(normalised)
+        elif bt.spec.type == "collision_avoidance":
+            def clearance(ax: Any, bt: BuiltTask = bt, name: str = name) -> None:
+                task = _core(bt.task)
+                d = data[f"{name}.error"][1:]
+                g = task.gains
+                shown = [k for k in range(d.shape[1]) if d[:, k].min() < max(g.d_max,
+                                                                              g.d_max_self)]
+                for k in shown or range(d.shape[1]):
+                    ax.plot(t[1:], d[:, k], color=_COLORS[k % 10], lw=1.1,
+                            label=task.row_labels[k].split("::")[-1])
+                ax.axhspan(g.d_min, g.d_max, color="tab:orange", alpha=0.15,
+                           label="ECA band")
+                ax.axhline(g.d_safe, color="tab:red", lw=1, ls="--", label="d_safe")
+                if task.self_collision and g.d_safe_self != g.d_safe:
+                    ax.axhline(g.d_safe_self, color="tab:purple", lw=1, ls=":",
+                               label="d_safe (self)")
+                ax.set_ylim(0.0, 1.05 * max(g.d_max, g.d_max_self))
+                _legend_on_top(ax, 4)
+                _style(ax, f"{name}: clearance of each link's critical point",
+                       "f(p̄) [m]")
+            add(clearance, new_group=True)
         elif bt.spec.type == "singularity":
             def sing(ax: Any, bt: BuiltTask = bt, name: str = name) -> None:
                 measure = _core(bt.task).target - data[f"{name}.error"][1:, 0]
@@ -1121,6 +1189,17 @@ def _panels(ctrl: BuiltController, data: Logs) -> list[list[Callable[[Any], None
                     if not shown:
                         ax.plot(t[1:], act.max(axis=1), color=_COLORS[c % 10], lw=1.2,
                                 label=f"LA {bt.task.name} (all joints)")
+                        c += 1
+                elif bt.spec.type == "collision_avoidance":
+                    labels = _core(bt.task).row_labels
+                    shown = [k for k in range(act.shape[1]) if act[:, k].max() > 0.0]
+                    for k in shown:
+                        ax.plot(t[1:], act[:, k], color=_COLORS[c % 10], lw=1.2,
+                                label=f"CA {bt.task.name}: {labels[k].split('::')[-1]}")
+                        c += 1
+                    if not shown:
+                        ax.plot(t[1:], act.max(axis=1), color=_COLORS[c % 10], lw=1.2,
+                                label=f"CA {bt.task.name} (all links)")
                         c += 1
                 else:
                     label = {"singularity": "SA", "end_effector": "EE",

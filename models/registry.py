@@ -25,7 +25,7 @@ if TYPE_CHECKING:  # pydrake is imported lazily so that listing models stays che
     from pydrake.multibody.tree import Frame, ModelInstanceIndex
 
 MODELS_DIR = Path(__file__).resolve().parent
-KINDS = ("arm", "gripper", "base", "mobile_manipulator", "cell")
+KINDS = ("arm", "gripper", "base", "mobile_manipulator", "cell", "obstacle")
 _PI = math.pi
 
 
@@ -396,6 +396,16 @@ def _entries() -> list[ModelInfo]:
             {"panda_left": "panda", "panda_right": "panda"},
             None,
             _UraFile("cells/dual_panda_cell.dmd.yaml", ("panda",)),
+        ),
+        ModelInfo(
+            "hand_obstacle",
+            "a person's hand (palm, fingers, thumb) on prismatic x/y/z joints from the world",
+            "scripted moving obstacle for depth-camera collision avoidance (thesis Sec. 4.5)",
+            ura,
+            "obstacle",
+            {"hand_obstacle": "hand_obstacle"},
+            None,
+            _UraFile("obstacles/hand_obstacle.urdf"),
         ),
     ]
     for variant, use in (

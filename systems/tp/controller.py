@@ -12,9 +12,12 @@ Drake's ``yaml_load_typed``, which needs real type objects.
 """
 
 import dataclasses as dc
+import time
+from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import (
     BasicVector,
     Context,
@@ -25,7 +28,7 @@ from pydrake.systems.framework import (
 
 from .kinematics import DrakeKinematics
 from .stack import TaskStack
-from .tasks import Task
+from .tasks import POINTS_INPUT, Task
 
 __all__ = ["ControllerParams", "TaskPriorityController", "connect_to_station"]
 
@@ -113,7 +116,12 @@ class TaskPriorityController(LeafSystem):
         for task in self.stack.tasks:
             ports = {}
             for suffix, size in task.input_ports().items():
-                ports[suffix] = self.DeclareVectorInputPort(f"{task.name}.{suffix}", int(size))
+                port_name = f"{task.name}.{suffix}"
+                if size == POINTS_INPUT:
+                    ports[suffix] = self.DeclareAbstractInputPort(
+                        port_name, AbstractValue.Make(np.zeros((0, 3))))
+                else:
+                    ports[suffix] = self.DeclareVectorInputPort(port_name, int(size))
             self._task_inputs[task.name] = ports
 
         # --- discrete state layout
@@ -149,6 +157,9 @@ class TaskPriorityController(LeafSystem):
             self.DeclareVectorOutputPort(f"{task.name}.error", task.dim,
                                          self._slice_output(err), prerequisites_of_calc=ticket)
 
+        #: wall-clock seconds of the most recent updates (read, solve, store), for step-time
+        #: statistics; bounded so that long hardware runs do not grow it without end.
+        self.step_times_s: deque[float] = deque(maxlen=200_000)
         self.DeclareInitializationDiscreteUpdateEvent(self._update)
         self.DeclarePeriodicDiscreteUpdateEvent(self.params.period, 0.0, self._update)
 
@@ -172,6 +183,7 @@ class TaskPriorityController(LeafSystem):
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         t = context.get_time()
+        start = time.perf_counter()
         try:
             for task in self.stack.tasks:
                 ports = self._task_inputs[task.name]
@@ -191,6 +203,7 @@ class TaskPriorityController(LeafSystem):
             x[act] = ev.activation
             x[err] = ev.error
         discrete_state.set_value(x)
+        self.step_times_s.append(time.perf_counter() - start)
 
 
 def connect_to_station(builder: DiagramBuilder, station: object,

@@ -24,16 +24,15 @@ Hooks used by the controller:
                      (e.g. "panda" for a robot's end effector, "panda::panda_link5" for a link);
   ``bind(robots, n_q, n_u)``  called once with the stacked layout (tasks that act on a robot's
                      joints resolve their indices and size here);
-  ``input_ports()``  {suffix: size} extra vector inputs; the LeafSystem declares a port
+  ``input_ports()``  {suffix: size} extra inputs; the LeafSystem declares a port
                      "<task name>.<suffix>" for each and passes the values to ``set_inputs``
-                     before every evaluation.
+                     before every evaluation: a vector port for an int size, an abstract
+                     port holding a (P, 3) numpy array [m] for ``POINTS_INPUT`` (a point
+                     cloud, e.g. the collision-avoidance task's environment cloud).
 
-How a collision-avoidance task (Eq. 4.68-4.72, a later issue) joins: ``kind = "inequality"``;
-``frames`` lists the links it monitors; the distances f(p) and gradients come from its own
-query (RDF) fed through ``input_ports``/``set_inputs`` or computed inside ``_evaluate``; the
-Jacobian of a critical point is ``-∇fᵀ J_lin`` (Eq. 4.69) with J_lin from
-:func:`~ura.systems.tp.jacobians.shift_jacobian` of the link frame's ``J``; activation
-Eq. 4.71 with :func:`~ura.systems.tp.activation.sigmoid`; reference Eq. 4.72.
+The collision-avoidance task (Eq. 4.68-4.72) is :class:`~ura.systems.tp.collision.
+CollisionAvoidanceTask`: an inequality task whose distances, gradients and rows come from the
+robots' RDFs, with the environment cloud on a ``POINTS_INPUT`` port.
 
 Units: positions m, angles rad, rates m/s and rad/s, gains 1/s.
 
@@ -66,6 +65,7 @@ from .state import RobotLayout, TPState
 __all__ = [
     "EQUALITY",
     "INEQUALITY",
+    "POINTS_INPUT",
     "EndEffectorGains",
     "EndEffectorTask",
     "JointLimitGains",
@@ -82,6 +82,8 @@ __all__ = [
 
 EQUALITY = "equality"
 INEQUALITY = "inequality"
+#: ``input_ports`` size of an abstract point-cloud input: a (P, 3) numpy array [m].
+POINTS_INPUT = "points"
 _NAME = re.compile(r"^[A-Za-z0-9_\-]+$")
 
 

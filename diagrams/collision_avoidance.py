@@ -1,0 +1,318 @@
+"""Collision avoidance in the ``task_priority`` application (thesis Sec. 4.4.5, 4.5).
+
+A ``collision_avoidance`` task of a scenario becomes a
+:class:`~ura.systems.tp.collision.CollisionAvoidanceTask` over the robots' RDFs (Sec. 3.3).
+Its environment cloud (``environment_cloud``, a ``perception`` entry) is built here:
+
+    station <camera>.point_cloud ─► [ReflectionInjector] ─► CloudPipeline ─┐
+                                   (crop box, SOR + ROR, RDF self filter)   ├─► task points_W
+    static plane grid (e.g. the table top) ─────────────────────────────────┘
+
+and :class:`CollisionAvoidanceVisualizer` draws, in the Meshcat replay, the raw cloud (blue),
+the environment cloud (red), the spurious points (orange) and one repulsion arrow per
+monitored link (length and colour by activation), as in Fig. 4.15. :func:`ca_metrics` reports
+clearances, activations and step times.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import Cylinder, Meshcat, Rgba
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.perception import BaseField, Fields, PointCloud
+from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem, OutputPort
+from pydrake.systems.primitives import ConstantValueSource
+
+from ura.systems.perception import CloudFilterParams, ReflectionParams
+from ura.systems.rdf.system import RdfRobot
+from ura.systems.tp.collision import (
+    CollisionAvoidanceGains,
+    CollisionAvoidanceTask,
+    CollisionRobot,
+)
+
+from .scenario import Scenario, ScenarioError
+from .scenario_perception import PerceptionSpec, PlaneCloudSpec
+from .scenario_tp import TaskSpec
+
+__all__ = [
+    "CollisionAvoidanceVisualizer",
+    "add_environment_cloud",
+    "build_collision_task",
+    "ca_metrics",
+    "plane_cloud",
+    "robot_base_pose",
+]
+
+_RDFS: dict[tuple[str, int], Any] = {}
+
+
+def load_rdf(model: str, order: int) -> Any:
+    """The RobotRdf of a registry robot (loaded once per process)."""
+    from ura.systems.rdf import RobotRdf
+
+    key = (model, int(order))
+    if key not in _RDFS:
+        _RDFS[key] = RobotRdf.load(model, order=int(order), progress=False)
+    return _RDFS[key]
+
+
+def robot_base_pose(station: Any, robot: str) -> np.ndarray:
+    """X_WB (4, 4) of a robot's base link in the station plant's default context."""
+    plant = station.plant
+    info = station.robot(robot).info
+    frame = plant.GetFrameByName(info.base_link, plant.GetModelInstanceByName(robot))
+    return frame.CalcPoseInWorld(plant.CreateDefaultContext()).GetAsMatrix4()
+
+
+def _links(label: str, ts: TaskSpec, robot: str, rdf: Any) -> list[str]:
+    names = list(rdf.link_names)
+    chosen = []
+    for entry in ts.links:
+        owner, sep, link = entry.rpartition("::")
+        if sep and owner != robot:
+            continue
+        if link not in names:
+            raise ScenarioError(f"{label}.links: '{entry}' is not an RDF link of '{robot}'; "
+                                f"links: {names}")
+        chosen.append(link)
+    return chosen
+
+
+def build_collision_task(label: str, ts: TaskSpec, station: Any) -> CollisionAvoidanceTask:
+    """The CA task of a scenario task spec (RDFs loaded, self-collision map built)."""
+    names = list(ts.robots) or [ts.robot]
+    robots = []
+    for name in names:
+        robot = station.robot(name)
+        if robot.info.base_type is not None:
+            raise ScenarioError(f"{label}: robot '{name}' has a mobile base; collision "
+                                "avoidance supports fixed-base robots")
+        rdf = load_rdf(robot.model, ts.rdf_order)
+        robots.append(CollisionRobot(name, rdf, robot_base_pose(station, name),
+                                     _links(label, ts, name, rdf), robot.q_lower,
+                                     robot.q_upper))
+    gains = CollisionAvoidanceGains(ts.d_min, ts.d_max, ts.d_safe, ts.d_min_self,
+                                    ts.d_max_self, ts.d_safe_self, ts.ca_gain, ts.max_rate)
+    return CollisionAvoidanceTask(ts.name, robots, gains,
+                                  environment=bool(ts.environment_cloud),
+                                  self_collision=ts.self_collision,
+                                  self_points=ts.self_points)
+
+
+def plane_cloud(spec: PlaneCloudSpec) -> np.ndarray:
+    """(P, 3) [m] grid of a PlaneCloudSpec (empty if its size is 0)."""
+    sx, sy = (float(v) for v in spec.size)
+    if sx <= 0 or sy <= 0:
+        return np.zeros((0, 3))
+    xs = np.arange(-sx / 2, sx / 2 + 1e-9, spec.spacing)
+    ys = np.arange(-sy / 2, sy / 2 + 1e-9, spec.spacing)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    c = np.asarray(spec.center, float)
+    return np.column_stack([X.ravel() + c[0], Y.ravel() + c[1], np.full(X.size, c[2])])
+
+
+class _Concatenate(LeafSystem):
+    """(P, 3) numpy clouds in -> their concatenation (and a fixed extra cloud) out."""
+
+    def __init__(self, count: int, extra: np.ndarray) -> None:
+        super().__init__()
+        self._extra = np.asarray(extra, float).reshape(-1, 3)
+        self._in = [self.DeclareAbstractInputPort(f"points_{i}",
+                                                  AbstractValue.Make(np.zeros((0, 3))))
+                    for i in range(count)]
+        self.DeclareAbstractOutputPort("points_W", lambda: AbstractValue.Make(np.zeros((0, 3))),
+                                       self._calc)
+
+    def _calc(self, context: Context, output: AbstractValue) -> None:
+        parts = [np.asarray(p.Eval(context), float).reshape(-1, 3) for p in self._in]
+        output.set_value(np.concatenate(parts + [self._extra]))
+
+
+@dc.dataclass
+class EnvironmentCloud:
+    """What :func:`add_environment_cloud` built: the cloud port and the pipeline's parts."""
+
+    points: OutputPort
+    pipeline: Any = None
+    injector: Any = None
+    raw: OutputPort | None = None
+    spurious: OutputPort | None = None
+    plane: np.ndarray = dc.field(default_factory=lambda: np.zeros((0, 3)))
+
+
+def _q_port(station: Any, robot: str) -> OutputPort:
+    return station.GetOutputPort(f"{robot}.position_measured")
+
+
+def add_environment_cloud(builder: DiagramBuilder, station: Any, scenario: Scenario,
+                          name: str, task: CollisionAvoidanceTask, where: str
+                          ) -> EnvironmentCloud:
+    """Build the perception cloud ``name`` for ``task`` (its robots are filtered out)."""
+    specs: Mapping[str, PerceptionSpec] = {p.name: p for p in scenario.perception}
+    if name not in specs:
+        raise ScenarioError(f"{where}.environment_cloud: no perception cloud '{name}'; "
+                            f"clouds: {sorted(specs)}")
+    spec = specs[name]
+    plane = plane_cloud(spec.plane)
+    if not spec.camera:
+        source = builder.AddNamedSystem(f"{name}.plane",
+                                        ConstantValueSource(AbstractValue.Make(plane)))
+        return EnvironmentCloud(source.get_output_port(), plane=plane)
+    camera = next(c for c in scenario.cameras if c.name == spec.camera)
+    rdf_robots = [RdfRobot(r.name, r.rdf, r.X_WB) for r in task.robots]
+    f = spec.filter
+    try:
+        params = CloudFilterParams(f.voxel, f.crop_margin, f.sor_k, f.sor_std_ratio,
+                                   f.ror_radius, f.ror_min_neighbors, f.self_tolerance,
+                                   f.min_z)
+        params.validate()
+    except ValueError as exc:
+        raise ScenarioError(f"perception '{name}'.filter: {exc}") from None
+    from ura.systems.perception.systems import CloudPipeline, ReflectionInjector
+
+    cloud_port = station.GetOutputPort(f"{camera.name}.point_cloud")
+    injector = None
+    r = spec.reflections
+    if r.clusters > 0 and not station.hardware:
+        try:
+            injector = builder.AddNamedSystem(f"{name}.reflections", ReflectionInjector(
+                rdf_robots, ReflectionParams(r.clusters, r.points, r.radius, r.max_offset,
+                                             list(r.links), r.seed), camera.period))
+        except ValueError as exc:
+            raise ScenarioError(f"perception '{name}'.reflections: {exc}") from None
+        builder.Connect(cloud_port, injector.GetInputPort("point_cloud_W"))
+        for rb in rdf_robots:
+            builder.Connect(_q_port(station, rb.name), injector.GetInputPort(f"{rb.name}.q"))
+        cloud_port = injector.GetOutputPort("point_cloud_W")
+    pipeline = builder.AddNamedSystem(f"{name}.pipeline",
+                                      CloudPipeline(rdf_robots, params, camera.period))
+    builder.Connect(cloud_port, pipeline.GetInputPort("point_cloud_W"))
+    for rb in rdf_robots:
+        builder.Connect(_q_port(station, rb.name), pipeline.GetInputPort(f"{rb.name}.q"))
+    points = pipeline.GetOutputPort("points_W")
+    if plane.shape[0]:
+        cat = builder.AddNamedSystem(f"{name}.with_plane", _Concatenate(1, plane))
+        builder.Connect(points, cat.get_input_port(0))
+        points = cat.GetOutputPort("points_W")
+    return EnvironmentCloud(points, pipeline, injector, pipeline.GetOutputPort("raw_W"),
+                            injector.GetOutputPort("spurious_W") if injector else None, plane)
+
+
+# ============================================================================ visualizer
+def _arrow_pose(origin: np.ndarray, direction: np.ndarray) -> RigidTransform:
+    """Pose whose +z axis points along ``direction`` from ``origin``."""
+    z = direction / max(np.linalg.norm(direction), 1e-12)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return RigidTransform(RotationMatrix(np.column_stack([x, np.cross(z, x), z])), origin)
+
+
+def _cloud(points: np.ndarray) -> PointCloud:
+    cloud = PointCloud(len(points), Fields(BaseField.kXYZs))
+    if len(points):
+        cloud.mutable_xyzs()[:] = np.asarray(points, float).T
+    return cloud
+
+
+class CollisionAvoidanceVisualizer(LeafSystem):
+    """Draws the clouds and the CA repulsion arrows in Meshcat every ``period`` [s] (and into
+    the recording when the Meshcat visualizer records, so the static replay shows them).
+
+    Inputs: ``<robot>.q`` per robot of the task [rad]; ``points_W`` (environment cloud);
+    optional ``raw_W`` and ``spurious_W`` ((P, 3) numpy). Each draw re-runs the task's
+    ``analyse`` on the inputs (the controller's own evaluation is not shared across systems).
+    Clouds are drawn as one Meshcat object per frame, shown only during its frame.
+    """
+
+    def __init__(self, meshcat: Meshcat, task: CollisionAvoidanceTask, period: float = 0.1,
+                 prefix: str = "collision_avoidance", arrow_length: float = 0.12) -> None:
+        super().__init__()
+        self.meshcat, self.task, self.period = meshcat, task, float(period)
+        self.prefix, self.arrow_length = f"/{prefix}/{task.name}", arrow_length
+        self._q = {r.name: self.DeclareVectorInputPort(f"{r.name}.q", r.rdf.nq)
+                   for r in task.robots}
+        model = AbstractValue.Make(np.zeros((0, 3)))
+        self._env = self.DeclareAbstractInputPort("points_W", model)
+        self._raw = self.DeclareAbstractInputPort("raw_W", model)
+        self._spurious = self.DeclareAbstractInputPort("spurious_W", model)
+        self._frame = 0
+        self._visible: dict[str, str] = {}
+        for i, label in enumerate(task.row_labels):
+            path = f"{self.prefix}/arrows/{i}"
+            meshcat.SetObject(f"{path}/shaft/geom", Cylinder(0.006, 1.0), Rgba(1, 0.2, 0.1, 1))
+            meshcat.SetTransform(f"{path}/shaft/geom", RigidTransform([0, 0, 0.5]))
+            meshcat.SetProperty(path, "visible", False)
+            del label
+        self.DeclarePeriodicPublishEvent(self.period, 0.0, self._draw)
+
+    def _read(self, port: Any, context: Context) -> np.ndarray:
+        if not port.HasValue(context):
+            return np.zeros((0, 3))
+        return np.asarray(port.Eval(context), float).reshape(-1, 3)
+
+    def _show_cloud(self, kind: str, points: np.ndarray, rgba: Rgba, size: float,
+                    t: float) -> None:
+        path = f"{self.prefix}/{kind}/{self._frame}"
+        self.meshcat.SetObject(path, _cloud(points), size, rgba)
+        self.meshcat.SetProperty(path, "visible", False, 0.0)
+        self.meshcat.SetProperty(path, "visible", True, t)
+        previous = self._visible.get(kind)
+        if previous is not None:
+            self.meshcat.SetProperty(previous, "visible", False, t)
+        self._visible[kind] = path
+
+    def _draw(self, context: Context) -> None:
+        t = context.get_time()
+        qs = [np.asarray(p.Eval(context), float) for p in self._q.values()]
+        env = self._read(self._env, context)
+        res = self.task.analyse(qs, env)
+        self._show_cloud("environment", env, Rgba(0.9, 0.1, 0.1, 1.0), 0.012, t)
+        raw = self._read(self._raw, context)
+        if raw.shape[0]:
+            self._show_cloud("raw", raw, Rgba(0.2, 0.4, 0.9, 0.6), 0.006, t)
+        spurious = self._read(self._spurious, context)
+        if self._spurious.HasValue(context):
+            self._show_cloud("spurious", spurious, Rgba(1.0, 0.6, 0.0, 1.0), 0.01, t)
+        for i, a in enumerate(res["activation"]):
+            path = f"{self.prefix}/arrows/{i}"
+            shown = a > 0.01 and math.isfinite(res["distance"][i])
+            self.meshcat.SetProperty(path, "visible", bool(shown), t)
+            if shown:
+                away = -res["normal_W"][i]  # repulsion: away from the obstacle
+                self.meshcat.SetTransform(path, _arrow_pose(res["p_robot_W"][i], away), t)
+                self.meshcat.SetProperty(f"{path}/shaft", "scale",
+                                         [1.0, 1.0, float(self.arrow_length * max(a, 0.15))], t)
+        self._frame += 1
+
+
+# ============================================================================ metrics
+def ca_metrics(task: CollisionAvoidanceTask, data: Mapping[str, np.ndarray],
+               step_times_s: Sequence[float]) -> dict[str, Any]:
+    """Clearance and activation statistics of a CA task from the logs (its ``error`` output
+    is the per-row clearance [m], ``activation`` the rows' activation)."""
+    g = task.gains
+    clearance = np.asarray(data.get(f"{task.name}.error", np.zeros((0, task.dim))))
+    act = np.asarray(data.get(f"{task.name}.activation", np.zeros((0, task.dim))))
+    out: dict[str, Any] = {"d_safe_m": g.d_safe, "d_safe_self_m": g.d_safe_self}
+    if clearance.size:
+        worst = np.unravel_index(int(np.argmin(clearance)), clearance.shape)
+        out["min_clearance_m"] = float(clearance[worst])
+        out["min_clearance_link"] = task.row_labels[worst[1]]
+        out["min_clearance_time_s"] = float(data["time"][worst[0]])
+        out["clearance_above_d_safe"] = bool(clearance.min() > min(g.d_safe, g.d_safe_self))
+        out["max_ca_activation"] = float(act.max())
+        out["max_activation_per_link"] = {label: float(act[:, i].max())
+                                          for i, label in enumerate(task.row_labels)}
+    times = np.asarray(step_times_s, float) * 1e3
+    if times.size:
+        out["step_time_ms_p50"] = float(np.percentile(times, 50))
+        out["step_time_ms_p99"] = float(np.percentile(times, 99))
+    return out
