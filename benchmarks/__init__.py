@@ -14,6 +14,8 @@ from typing import Any
 BENCHMARKS: dict[str, str] = {
     "station": "ura.benchmarks.station",
     "tp": "ura.benchmarks.tp",
+    "tactile": "ura.benchmarks.tactile",
+    "rdf": "ura.benchmarks.rdf",
 }
 
 

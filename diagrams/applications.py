@@ -22,6 +22,8 @@ APPLICATIONS: dict[str, str] = {
     "joint_trajectory": "ura.diagrams.joint_trajectory:build_joint_trajectory_diagram",
     "base_tracking": "ura.diagrams.base_tracking:build_base_tracking_diagram",
     "task_priority": "ura.diagrams.task_priority:build_task_priority_diagram",
+    "tactile_calibration": "ura.diagrams.tactile:build_tactile_calibration_diagram",
+    "connector_pull": "ura.diagrams.tactile:build_connector_pull_diagram",
 }
 
 

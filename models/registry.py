@@ -427,6 +427,17 @@ def _entries() -> list[ModelInfo]:
             )
         )
     # --- tactile models (cables, tubes, fixtures) ---
+    for name, desc in (
+        ("cable_r1", "cable segment R = 1 mm (rigid hydroelastic), lumped mass of 0.7 m"),
+        ("cable_r2", "cable segment R = 2 mm (rigid hydroelastic), lumped mass of 0.9 m"),
+        ("cable_r3", "cable segment R = 3 mm (rigid hydroelastic), lumped mass of 0.75 m"),
+        ("al_tube", "aluminium tube R = 2.75 mm, 0.5 mm wall, lumped mass of 0.325 m"),
+        ("connector_fixture", "socket + latched cable plug on a prismatic latch joint"),
+    ):
+        models.append(ModelInfo(name, desc, "tactile grasping experiments (thesis Table 1.3, "
+                                "Sec. 1.2.5); kind cell: free or self-welded, not drivable",
+                                ura, "cell", {}, None,
+                                _UraFile(f"tactile/{name}.sdf")))
     # --- end tactile models ---
     # --- climber models ---
     # --- end climber models ---

@@ -21,6 +21,7 @@ __all__ = [
     "BernsteinField",
     "bernstein_basis",
     "control_points",
+    "derivative_matrix",
     "design_matrix",
     "evaluate_padded",
     "padded_basis",
@@ -82,6 +83,27 @@ def bernstein_basis(t: np.ndarray, order: int, nderiv: int = 0) -> list[np.ndarr
             d2[:-2] += low
         out.append(d2)
     return [np.moveaxis(x, 0, -1) for x in out]
+
+
+def derivative_matrix(order: int) -> np.ndarray:
+    """D (N, N) with Phi'(t) = Phi(t) @ D for the order-N basis (exact, well conditioned).
+
+    From B'_{n,d} = d (B_{n-1,d-1} - B_{n,d-1}) and degree elevation
+    B_{m,d-1} = ((d-m) B_{m,d} + (m+1) B_{m+1,d}) / d (d = N - 1); higher derivatives are
+    powers, Phi'' = Phi @ D @ D. Lets derivatives be folded into weights: the gradient field
+    of W is the field of W contracted with D along one axis (used by :mod:`.fast`).
+    """
+    d = order - 1
+    if d <= 0:
+        return np.zeros((order, order))
+    m = np.arange(d)
+    elev = np.zeros((d, d + 1))
+    elev[m, m] = (d - m) / d
+    elev[m, m + 1] = (m + 1) / d
+    diff = np.zeros((d, d + 1))
+    diff[m, m + 1] += d
+    diff[m, m] -= d
+    return elev.T @ diff
 
 
 def _basis_reference(t: np.ndarray, order: int) -> np.ndarray:

@@ -70,33 +70,64 @@ class KinematicTree:
                 moves[b, self.q_index[b]] = True
         self.moves = moves
         self.index = {name: i for i, name in enumerate(self.bodies)}
+        self._prepare()
+
+    def _prepare(self) -> None:
+        """Constant parts of :meth:`forward`: Rodrigues matrices K, K^2 per joint axis and
+        the world-frame parents' pose indices."""
+        n = len(self.bodies)
+        k = np.zeros((n, 3, 3))
+        for b in range(n):
+            a = self.axis[b]
+            k[b] = [[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]]
+        rev = self.joint_type == REVOLUTE
+        self._K = np.where(rev[:, None, None], k, 0.0)
+        self._K2 = self._K @ self._K
+        self._pri = np.where((self.joint_type == PRISMATIC)[:, None], self.axis, 0.0)
+        self._moving = self.joint_type != WELD
+        self._qsel = np.where(self.q_index >= 0, self.q_index, 0)
+        self._has_q = self.q_index >= 0
+        # welds: X_PF X_FM0 X_MB is constant
+        self._weld_local = self.X_PF @ self.X_FM0 @ self.X_MB
+        self._parents = [int(p) for p in self.parent]
 
     def forward(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Poses X_WB (C, B, 4, 4), joint axes in world (C, B, 3) and a point on each joint
-        axis in world (C, B, 3) (the origin of frame F), for q (C, nq)."""
+        axis in world (C, B, 3) (the origin of frame F), for q (C, nq).
+
+        The joint-local transforms X_PF X_FM(q) X_MB of all bodies are built in one batch
+        (Rodrigues, R = I + sin(q) K + (1 - cos(q)) K^2); only the chain product
+        X_WB = X_WP (X_PF X_FM X_MB) runs body by body. Axes/origins are zero for welds.
+        """
         q = np.asarray(q, float)
         C, n = q.shape[0], len(self.bodies)
-        X = np.empty((C, n, 4, 4))
-        axis_w = np.zeros((C, n, 3))
-        origin_w = np.zeros((C, n, 3))
-        for b in range(n):
-            p = self.parent[b]
-            x_wf = (self.X_PF[b][None] if p < 0 else X[:, p] @ self.X_PF[b]).copy()
-            x_wf = np.broadcast_to(x_wf, (C, 4, 4))
-            jt = self.joint_type[b]
-            if jt == WELD:
-                x_fm = np.broadcast_to(self.X_FM0[b], (C, 4, 4))
-            else:
-                qb = q[:, self.q_index[b]] if self.q_index[b] >= 0 else np.full(
-                    C, self.q_fixed[b])
-                x_fm = np.broadcast_to(np.eye(4), (C, 4, 4)).copy()
-                if jt == REVOLUTE:
-                    x_fm[:, :3, :3] = axis_angle_matrix(self.axis[b], qb)
-                else:
-                    x_fm[:, :3, 3] = qb[:, None] * self.axis[b]
-                axis_w[:, b] = x_wf[:, :3, :3] @ self.axis[b]
-                origin_w[:, b] = x_wf[:, :3, 3]
-            X[:, b] = x_wf @ x_fm @ self.X_MB[b]
+        th = np.where(self._has_q[None], q[:, self._qsel], self.q_fixed[None])  # (C, B)
+        th = np.where(self._moving[None], th, 0.0)
+        x_fm = np.empty((C, n, 4, 4))
+        s, c = np.sin(th)[..., None, None], np.cos(th)[..., None, None]
+        x_fm[..., :3, :3] = np.eye(3) + s * self._K + (1.0 - c) * self._K2
+        x_fm[..., :3, 3] = th[..., None] * self._pri
+        x_fm[..., 3, :] = (0.0, 0.0, 0.0, 1.0)
+        local = self.X_PF @ x_fm @ self.X_MB  # (C, B, 4, 4)
+        weld = ~self._moving
+        if weld.any():
+            local[:, weld] = self._weld_local[weld]
+        X = np.empty((C, n + 1, 4, 4))  # last slot: the world (identity), parent -1
+        X[:, n] = np.eye(4)
+        if C == 1:  # 4x4 products: the chain is the only sequential part
+            x1, l1 = X[0], local[0]
+            for b, p in enumerate(self._parents):
+                np.matmul(x1[p], l1[b], out=x1[b])
+        else:
+            for b, p in enumerate(self._parents):
+                np.matmul(X[:, p], local[:, b], out=X[:, b])
+        x_wp = X[:, self.parent]
+        X = X[:, :n]
+        x_wf = x_wp @ self.X_PF
+        axis_w = np.einsum("cbij,bj->cbi", x_wf[..., :3, :3], self.axis)
+        origin_w = x_wf[..., :3, 3].copy()
+        axis_w[:, weld] = 0.0
+        origin_w[:, weld] = 0.0
         return X, axis_w, origin_w
 
     def point_velocity_columns(self, body: int, p_W: np.ndarray, axis_w: np.ndarray,

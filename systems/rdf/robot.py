@@ -24,6 +24,7 @@ import trimesh
 
 from .cp import CPField, select_rank
 from .errors import MissingWeightsError, RdfInputError, WeightsMismatchError
+from .fast import PairEvaluator
 from .kinematics import PRISMATIC, REVOLUTE, WELD, KinematicTree
 from .link import DEFAULT_TAU, LinkSdf, SdfBatch, _check_points
 from .meshes import geometry_hash
@@ -31,7 +32,9 @@ from .storage import RobotWeights, load_weights
 from .urdf import link_visuals
 from .weights import find_weights, train_robot
 
-__all__ = ["RdfQueryResult", "RobotRdf", "kinematic_tree_from_plant"]
+__all__ = ["LinkMinima", "RdfQueryResult", "RobotRdf", "kinematic_tree_from_plant"]
+
+CULL_SLACK = 0.005  # [m] extra radius of the culling spheres (covers the fit error)
 
 
 @dataclass
@@ -95,6 +98,36 @@ class RdfQueryResult:
             out["gradient_q"] = np.take_along_axis(
                 self.gradient_q, idx[..., None, None], axis=2)[:, :, 0]
         return out
+
+
+@dataclass
+class LinkMinima:
+    """Per-link closest point of a cloud (for the collision-avoidance task, Sec. 3.3.10).
+
+    Attributes:
+        distance: (L,) [m] minimum signed distance of each link to its (unmasked) points;
+            inf where no point is within the cutoff.
+        index: (L,) int index into p_W of that point, -1 if none.
+        gradient_p: (L, 3) world-frame gradient d f_l / d p at that point (the outward
+            normal, |g| ~ 1); zeros if none.
+        p_robot_W: (L, 3) [m] that point projected onto the link's zero level set
+            (Eq. 3.69); NaN if none.
+        jacobian_q: (L, nq) d distance / d q at the fixed point [m/rad]; zeros if none.
+        link_names: the L links.
+    """
+
+    distance: np.ndarray
+    index: np.ndarray
+    gradient_p: np.ndarray
+    p_robot_W: np.ndarray
+    jacobian_q: np.ndarray
+    link_names: list[str]
+    p_obstacle_W: np.ndarray | None = None  # (L, 3) [m] the closest cloud points (NaN: none)
+
+    @property
+    def found(self) -> np.ndarray:
+        """(L,) bool: links with a point within the cutoff."""
+        return self.index >= 0
 
 
 def kinematic_tree_from_plant(plant, instance, controlled: Sequence[str]) -> KinematicTree:
@@ -189,6 +222,25 @@ class RobotRdf:
         self._batch = SdfBatch([self._sdfs[weights.links[n][0]] for n in self.link_names])
         self._body = np.array([tree.index[n] for n in self.link_names])
         self._X_LM = np.stack([weights.links[n][1] for n in self.link_names])
+        self._pairs = PairEvaluator(self._batch)
+        self._fk_cache: tuple[bytes, tuple] | None = None
+        # culling spheres (Sec. 3.3.10): minimal ball of each repaired mesh, link frame
+        cen, rad = [], []
+        for n in self.link_names:
+            i, x_lm = weights.links[n]
+            c_m, r = trimesh.nsphere.minimum_nsphere(np.asarray(weights.meshes[i].mesh.vertices))
+            cen.append(x_lm[:3, :3] @ c_m + x_lm[:3, 3])
+            rad.append(float(r) * (1.0 + 1e-9) + 1e-9)
+        self.sphere_center_L = np.array(cen)  # (L, 3) [m]
+        self.sphere_radius = np.array(rad)  # (L,) [m]
+        # joint data of the q Jacobian: the body whose joint each q_k drives
+        qb = np.full(tree.nq, -1)
+        for b, k in enumerate(tree.q_index):
+            if k >= 0:
+                qb[k] = b
+        self._q_body = qb
+        self._q_prismatic = tree.joint_type[qb] == PRISMATIC
+        self._moves = tree.moves[self._body]  # (L, nq)
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -337,15 +389,18 @@ class RobotRdf:
         p = _check_points(p_W, "p_W")
         if len(p) == 0:
             raise RdfInputError("p_W is an empty point cloud (P = 0)")
-        X, axis_w, origin_w = self.tree.forward(q2)
+        X, axis_w, origin_w = (self._forward_one(q2) if len(q2) == 1
+                               else self.tree.forward(q2))
         x_wm = X[:, self._body] @ self._X_LM  # (C, L, 4, 4)
         rot, org = x_wm[..., :3, :3], x_wm[..., :3, 3]
-        p_m = np.einsum("clji,clpj->clpi", rot, p[None, None] - org[:, :, None])
-        C, L, P = p_m.shape[:3]
-        d, g_m = self._batch.evaluate(p_m.transpose(1, 0, 2, 3).reshape(L, C * P, 3))
+        C, L, P = len(q2), len(self._body), len(p)
+        # p_M = R^T (p - t) for every (link, configuration, point), points last: (3, L, C, P)
+        p_m = (np.einsum("clji,jp->ilcp", rot, p.T)
+               - np.einsum("clji,clj->ilc", rot, org)[..., None])
+        link = np.repeat(np.arange(L), C * P)  # link-major, as PairEvaluator wants
+        d, g_m = self._pairs.evaluate_t(link, p_m.reshape(3, L * C * P))
         d = d.reshape(L, C, P).transpose(1, 0, 2)
-        g_m = g_m.reshape(L, C, P, 3).transpose(1, 0, 2, 3)
-        g_w = np.einsum("clij,clpj->clpi", rot, g_m)
+        g_w = np.einsum("clij,jlcp->clpi", rot, g_m.reshape(3, L, C, P))
         gq = None
         if gradient_q:
             gq = np.zeros((C, L, P, self.nq))
@@ -354,6 +409,115 @@ class RobotRdf:
                 cols = self.tree.point_velocity_columns(int(b), pw, axis_w, origin_w)
                 gq[:, li] = -np.einsum("cpi,cpik->cpk", g_w[:, li], cols)
         return RdfQueryResult(d, g_w, gq, p, list(self.link_names))
+
+    def _forward_one(self, q1: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """tree.forward for one configuration (1, nq), cached for a repeated q."""
+        key = q1.tobytes()
+        if self._fk_cache is not None and self._fk_cache[0] == key:
+            return self._fk_cache[1]
+        out = self.tree.forward(q1)
+        self._fk_cache = (key, out)
+        return out
+
+    def link_minima(self, q: np.ndarray, p_W: np.ndarray, cutoff: float,
+                    point_mask: np.ndarray | None = None, project_steps: int = 1
+                    ) -> LinkMinima:
+        """Per link, the closest point of a cloud within ``cutoff`` (culled; for the CA task).
+
+        Culling (Sec. 3.3.10): each link's minimal bounding sphere (centre c_l, radius r_l,
+        from its repaired mesh) is placed by FK; only points with |p - c_l| <= r_l + cutoff
+        + CULL_SLACK are evaluated (a point within ``cutoff`` of the link's surface is
+        always inside that ball, so the result is that of :meth:`query` for all of them).
+        The surviving (link, point) pairs are evaluated in one flat batch
+        (:class:`~.fast.PairEvaluator`, Eq. 3.71-3.73), and per link the point of smallest
+        signed distance with f <= cutoff is kept.
+
+        Args:
+            q: one configuration (nq,) [rad, m].
+            p_W: (P, 3) [m] cloud in the robot's world frame; P = 0 gives "no point".
+            cutoff: [m] > 0; points farther from a link are ignored (inf allowed: no cull).
+            point_mask: (L, P) bool, False: point i is ignored for link l (self-filtering:
+                a link's cloud excludes its own and adjacent links' points).
+            project_steps: steps of Eq. (3.69), p <- p - alpha grad f / |grad f| with the
+                Newton length alpha = f / |grad f| (capped at 2 |f|), that move the closest
+                point onto the link's zero level set for ``p_robot_W`` (1 step: exact for
+                a true SDF; for the fit the residual is second order outside the link).
+        Returns:
+            :class:`LinkMinima`: distance (L,), index (L,), gradient_p (L, 3), p_robot_W
+            (L, 3), jacobian_q (L, nq) = d distance / d q at the fixed point
+            (-grad_p f . v_k, v_k the link's point velocity per unit q_k), p_obstacle_W.
+        """
+        q2, _ = self._check_q(q)
+        if q2.shape[0] != 1:
+            raise RdfInputError(f"link_minima takes one configuration q ({self.nq},), got "
+                                f"{np.shape(q)}")
+        try:
+            cut = float(cutoff)
+        except (TypeError, ValueError):
+            raise RdfInputError(f"cutoff must be a number [m], got {cutoff!r}") from None
+        if not cut > 0:
+            raise RdfInputError(f"cutoff must be > 0 [m], got {cutoff!r}")
+        p = np.asarray(p_W, dtype=float)
+        if not (p.ndim == 2 and p.shape == (0, 3)):
+            p = _check_points(p, "p_W")
+        L, P, nq = len(self.link_names), len(p), self.nq
+        if point_mask is not None:
+            m = np.asarray(point_mask)
+            if m.shape != (L, P) or m.dtype != bool:
+                raise RdfInputError(f"point_mask must be a bool array of shape (L, P) = "
+                                    f"({L}, {P}), got {m.dtype} {m.shape}")
+        out = LinkMinima(np.full(L, np.inf), np.full(L, -1), np.zeros((L, 3)),
+                         np.full((L, 3), np.nan), np.zeros((L, nq)), list(self.link_names),
+                         np.full((L, 3), np.nan))
+        if P == 0:
+            return out
+        X, axis_w, origin_w = self._forward_one(q2)
+        x_wl = X[0, self._body]  # (L, 4, 4)
+        c_w = np.einsum("lij,lj->li", x_wl[:, :3, :3], self.sphere_center_L) + x_wl[:, :3, 3]
+        # squared distances (L, P) to the sphere centres, one BLAS product
+        d2 = (np.einsum("pi,pi->p", p, p)[None] - 2.0 * (c_w @ p.T)
+              + np.einsum("li,li->l", c_w, c_w)[:, None])
+        reach = self.sphere_radius + cut + CULL_SLACK
+        cand = d2 <= (reach * reach)[:, None]
+        if point_mask is not None:
+            cand &= m
+        li, pi = np.nonzero(cand)  # link-major: sorted by link
+        if len(li) == 0:
+            return out
+        x_wm = x_wl @ self._X_LM
+        rot, org = x_wm[:, :3, :3], x_wm[:, :3, 3]
+        p_m = np.einsum("kji,kj->ki", rot[li], p[pi] - org[li])  # R^T (p - t), Eq. (3.73)
+        d, g_m = self._pairs.evaluate(li, p_m)
+        ok = d <= cut
+        if not ok.any():
+            return out
+        li, pi, d, g_m, p_m = li[ok], pi[ok], d[ok], g_m[ok], p_m[ok]
+        order = np.lexsort((d, li))
+        first = order[np.r_[True, li[order][1:] != li[order][:-1]]]  # per link, its min
+        lw, pw, dw = li[first], pi[first], d[first]
+        g_w = np.einsum("kij,kj->ki", rot[lw], g_m[first])
+        # Eq. (3.69) in the mesh frame, then back to W
+        x = p_m[first]
+        dd, gg = dw, g_m[first]
+        for s in range(max(int(project_steps), 0)):
+            if s > 0:
+                dd, gg = self._pairs.evaluate(lw, x)
+            gn = np.sqrt(np.maximum(np.einsum("ki,ki->k", gg, gg), 1e-24))
+            # Newton length alpha = f / |grad f|, at most 2 |f| (deep inside a link the fit's
+            # gradient can be small)
+            x = x - (dd / (gn * np.maximum(gn, 0.5)))[:, None] * gg
+        p_rob = np.einsum("kij,kj->ki", rot[lw], x) + org[lw]
+        # d f / d q = -grad f . v_k(p), v_k = a_k x (p - o_k) (revolute) or a_k (prismatic)
+        a = axis_w[0, self._q_body]  # (nq, 3)
+        o = origin_w[0, self._q_body]
+        pp = p[pw]
+        v = np.cross(a[None], pp[:, None] - o[None])  # (W, nq, 3)
+        if self._q_prismatic.any():
+            v[:, self._q_prismatic] = a[self._q_prismatic]
+        jac = -np.einsum("ki,kqi->kq", g_w, v) * self._moves[lw]
+        out.distance[lw], out.index[lw], out.gradient_p[lw] = dw, pw, g_w
+        out.p_robot_W[lw], out.jacobian_q[lw], out.p_obstacle_W[lw] = p_rob, jac, pp
+        return out
 
     def distance(self, q: np.ndarray, p_W: np.ndarray) -> np.ndarray:
         """f_R (C, P) [m] (Eq. 3.29) for q (C, nq) or (nq,) -> (1, P)."""

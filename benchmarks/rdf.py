@@ -1,0 +1,307 @@
+"""Benchmark ``rdf``: accuracy and speed of the Panda's Robotic Distance Function (Sec. 3.3).
+
+Per Bernstein order N in {8, 12, 16} (those whose weights exist in models/rdf/):
+
+* accuracy [mm]: |f_RDF - f_exact| against the exact signed distance of the repaired mesh
+  each link was trained on (:class:`~ura.systems.rdf.meshes.MeshSdf`, closest triangle +
+  winding-number sign), on fresh points (a seed the training never used) uniform in the band
+  |f| <= 5 cm around each link (``*_near_mm``) and uniform in each link's bounding box grown
+  by 10 cm (``*_uniform_mm``, includes the projected extension outside the training ball);
+* time of ``RobotRdf.query`` for one configuration and 1000 workspace points, value and
+  gradient (``query_ms``), of the culled ``link_minima`` on 5000 points (~200 near the
+  robot), of the multi-configuration batch (40 configurations x (40 points per link + 100
+  environment points)) and of ten times as many configurations;
+* the baseline in the same run: Drake's ``QueryObject.ComputeSignedDistanceToPoint`` on the
+  same points, for a plant whose only proximity geometries are the same repaired meshes,
+  registered as ``Mesh`` (Drake's exact triangle-mesh distance) where Drake accepts them and
+  as ``Convex`` (their convex hulls) where its mesh query refuses them ("very sharp edge"
+  after simplification; ``drake_shapes`` lists which). Its batch time is measured on a
+  subset of the configurations and scaled per configuration (``drake_batch_note``);
+* CP compression (Sec. 3.3.11, Table 3.8): per rank, the relative field error (RMS of
+  f_CP - f over RMS of f on the near-surface points) and the query speed-up over the full
+  basis.
+
+Times are wall-clock best-of-several on one thread (set OMP_NUM_THREADS=1 for one-core
+numbers); speed-ups are ratios measured in the same run. ``quick=True``: N = 8 only, fewer
+points and passes, no 10x batch (< 60 s).
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ORDERS = (8, 12, 16)
+TARGET_MAE_MM = {8: 8.0, 12: 6.0, 16: 4.0}
+Q_LO = np.array([-2.8, -1.7, -2.8, -3.0, -2.8, 0.0, -2.8])
+Q_HI = np.array([2.8, 1.7, 2.8, -0.1, 2.8, 3.7, 2.8])
+WORKSPACE = (np.array([-0.8, -0.8, -0.1]), np.array([0.8, 0.8, 1.2]))  # [m]
+
+
+def _best_ms(fn: Callable[[], Any], passes: int) -> float:
+    fn()
+    best = np.inf
+    for _ in range(passes):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best * 1e3
+
+
+def _accuracy(rdf, n_near: int, n_uniform: int, seed: int) -> dict[str, float]:
+    from ura.systems.rdf.meshes import MeshSdf
+    from ura.systems.rdf.training import band_samples
+
+    rng = np.random.default_rng(seed)
+    near, uni = [], []
+    for name in rdf.link_names:
+        mesh = rdf.link_mesh(name)
+        sdf = MeshSdf(mesh)
+        p, f = band_samples(mesh, sdf, 0.05, n_near, rng)
+        near.append(np.abs(rdf.link_sdf(name, p)[0] - f))
+        lo, hi = mesh.bounds[0] - 0.1, mesh.bounds[1] + 0.1
+        pu = rng.uniform(lo, hi, (n_uniform, 3))
+        uni.append(np.abs(rdf.link_sdf(name, pu)[0] - sdf(pu)))
+    a, b = np.concatenate(near), np.concatenate(uni)
+    return {"mae_near_mm": float(a.mean() * 1e3), "max_near_mm": float(a.max() * 1e3),
+            "mae_uniform_mm": float(b.mean() * 1e3), "max_uniform_mm": float(b.max() * 1e3),
+            "near_points": int(len(a)), "uniform_points": int(len(b))}
+
+
+def _drake_accepts_mesh(path: Path) -> bool:
+    """Whether Drake's ComputeSignedDistanceToPoint works on this mesh file (as ``Mesh``)."""
+    from pydrake.geometry import Mesh
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
+    from pydrake.systems.framework import DiagramBuilder
+
+    builder = DiagramBuilder()
+    plant, sg = AddMultibodyPlantSceneGraph(builder, 0.0)
+    body = plant.AddRigidBody("probe")
+    plant.RegisterCollisionGeometry(body, RigidTransform(), Mesh(str(path)), "probe",
+                                    CoulombFriction(0.5, 0.5))
+    plant.Finalize()
+    diagram = builder.Build()
+    ctx = diagram.CreateDefaultContext()
+    qo = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(ctx))
+    try:
+        qo.ComputeSignedDistanceToPoint(np.array([0.3, 0.2, 0.1]))
+    except RuntimeError:
+        return False
+    return True
+
+
+class _DrakeBaseline:
+    """A Panda plant whose proximity geometries are the RDF's repaired link meshes."""
+
+    def __init__(self, rdf) -> None:
+        from pydrake.geometry import Convex, Mesh, Role
+        from pydrake.math import RigidTransform
+        from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, CoulombFriction
+        from pydrake.systems.framework import DiagramBuilder
+
+        from ura import models
+
+        self._tmp = tempfile.TemporaryDirectory(prefix="ura_rdf_bench_")
+        builder = DiagramBuilder()
+        plant, sg = AddMultibodyPlantSceneGraph(builder, 0.0)
+        (inst,) = models.add_model(plant, "panda").values()
+        old = set(sg.model_inspector().GetAllGeometryIds(Role.kProximity))
+        self.shapes: dict[str, str] = {}
+        for name in rdf.link_names:
+            i, x_lm = rdf.weights.links[name]
+            path = Path(self._tmp.name) / f"mesh{i}.obj"
+            if not path.exists():
+                rdf.weights.meshes[i].mesh.export(path)
+            # Drake's exact mesh point distance refuses some repaired meshes ("very sharp
+            # edge"); those are measured as their convex hulls
+            shape = Mesh(str(path)) if _drake_accepts_mesh(path) else Convex(str(path))
+            self.shapes[name] = type(shape).__name__
+            plant.RegisterCollisionGeometry(plant.GetBodyByName(name, inst),
+                                            RigidTransform(x_lm), shape,
+                                            f"rdf_{name}", CoulombFriction(0.5, 0.5))
+        plant.Finalize()
+        for gid in old:  # measure only the repaired meshes
+            sg.RemoveRole(plant.get_source_id(), gid, Role.kProximity)
+        self.diagram = builder.Build()
+        self.plant, self.sg, self.inst = plant, sg, inst
+        self.ctx = self.diagram.CreateDefaultContext()
+        self.pctx = plant.GetMyMutableContextFromRoot(self.ctx)
+        self.sgctx = sg.GetMyContextFromRoot(self.ctx)
+        self.n_geometries = len(sg.model_inspector().GetAllGeometryIds(Role.kProximity))
+        self.nv = plant.num_positions(inst)
+
+    def query(self, q: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Distances (G, P) of every proximity geometry to the points, for q (7,)."""
+        self.plant.SetPositions(self.pctx, self.inst,
+                                np.concatenate([q, np.zeros(self.nv - len(q))]))
+        qo = self.sg.get_query_output_port().Eval(self.sgctx)
+        out = []
+        for x in p:
+            res = qo.ComputeSignedDistanceToPoint(x)
+            out.append([r.distance for r in res])
+        return np.array(out).T
+
+
+def _batch_points(rdf, qs: np.ndarray, rng: np.random.Generator, per_link: int = 40,
+                  n_env: int = 100) -> np.ndarray:
+    """40 surface points per link at the first configuration plus environment points."""
+    pts = []
+    for x, name in zip(rdf.link_poses(qs[0]), rdf.link_names, strict=True):
+        s = rdf.link_mesh(name).sample(per_link, seed=int(rng.integers(1 << 30)))
+        pts.append(s @ x[:3, :3].T + x[:3, 3])
+    pts.append(rng.uniform(*WORKSPACE, (n_env, 3)))
+    return np.concatenate(pts)
+
+
+def _minima_cloud(rdf, q: np.ndarray, rng: np.random.Generator, n: int, near: int
+                  ) -> np.ndarray:
+    env = rng.uniform([-1.5, -1.5, -0.1], [1.5, 1.5, 1.5], (n - near, 3))
+    per = near // len(rdf.link_names) + 1
+    pts = []
+    for x, name in zip(rdf.link_poses(q), rdf.link_names, strict=True):
+        s = rdf.link_mesh(name).sample(per, seed=int(rng.integers(1 << 30)))
+        s = s + rng.normal(scale=0.03, size=s.shape)
+        pts.append(s @ x[:3, :3].T + x[:3, 3])
+    return np.concatenate([env, np.concatenate(pts)[:near]])
+
+
+def _cp_table(rdf, q: np.ndarray, p: np.ndarray, ranks: list[int], passes: int,
+              full_ms: float) -> list[dict[str, float]]:
+    from ura.systems.rdf.cp import cp_als
+    from ura.systems.rdf.robot import RobotRdf
+
+    d_full = rdf.query(q, p).distance
+    rows = []
+    for r in ranks:
+        fields = {i: cp_als(m.model.weights, r) for i, m in enumerate(rdf.weights.meshes)}
+        cp = RobotRdf(rdf.robot_name, rdf.weights, rdf.tree, rdf.joint_names, rdf.projection,
+                      rdf.tau, fields, rdf.source)
+        d_cp = cp.query(q, p).distance
+        rel = float(np.sqrt(np.mean((d_cp - d_full) ** 2) / np.mean(d_full**2)))
+        w_rel = float(np.mean([np.linalg.norm(f.full() - m.model.weights)
+                               / np.linalg.norm(m.model.weights)
+                               for f, m in zip(fields.values(), rdf.weights.meshes,
+                                               strict=True)]))
+
+        def run_cp(cp=cp) -> None:
+            cp._fk_cache = None
+            cp.query(q, p)
+
+        ms = _best_ms(run_cp, passes)
+        rows.append({"rank": r, "relative_error": rel, "relative_weight_error": w_rel,
+                     "max_abs_error_mm": float(np.abs(d_cp - d_full).max() * 1e3),
+                     "query_ms": ms, "speedup_vs_full": full_ms / ms})
+    return rows
+
+
+def _order(order: int, quick: bool, drake_cache: dict) -> dict[str, Any]:
+    from ura import models
+    from ura.systems.rdf import MissingWeightsError, RobotRdf
+
+    try:
+        rdf = RobotRdf.load("panda", order, train=False)
+    except MissingWeightsError as e:
+        return {"missing": str(e)}
+    rng = np.random.default_rng(1000 + order)
+    res: dict[str, Any] = {"order": order, "links": len(rdf.link_names)}
+    res.update(_accuracy(rdf, 300 if quick else 2000, 200 if quick else 1000, 7000 + order))
+    res["target_mae_near_mm"] = TARGET_MAE_MM[order]
+    res["meets_accuracy_target"] = res["mae_near_mm"] < TARGET_MAE_MM[order]
+    passes = 3 if quick else 7
+    q = np.array(models.robot_info("panda").q_home)
+    p = rng.uniform(*WORKSPACE, (1000, 3))
+
+    def one() -> None:
+        rdf._fk_cache = None
+        rdf.query(q, p)
+
+    res["query_points"] = len(p)
+    res["query_ms"] = _best_ms(one, passes)
+    key = "drake"
+    if key not in drake_cache:
+        drake = _DrakeBaseline(rdf)
+        n_d = 200 if quick else 1000
+        t = time.perf_counter()
+        dd = drake.query(q, p[:n_d])
+        drake_cache[key] = (drake, (time.perf_counter() - t) * 1e3 * len(p) / n_d, dd, n_d)
+    drake, drake_ms, dd, n_d = drake_cache[key]
+    res["drake_query_ms"] = drake_ms
+    res["drake_points_timed"] = n_d
+    res["drake_geometries"] = drake.n_geometries
+    res["drake_shapes"] = drake.shapes
+    res["speedup_vs_drake"] = drake_ms / res["query_ms"]
+    # Drake measures the convex hulls: where the point is outside the hull, both agree roughly
+    d_rdf = rdf.query(q, p[:n_d]).min_distance[0]
+    res["median_abs_diff_to_drake_mm"] = float(np.median(np.abs(d_rdf - dd.min(axis=0))) * 1e3)
+    # culled per-link minima (CA task): 5000 and 20000 points, ~200 near the robot
+    for n in (5000, 20000):
+        cloud = _minima_cloud(rdf, q, rng, n, 200)
+
+        def mins(cloud=cloud) -> None:
+            rdf._fk_cache = None
+            rdf.link_minima(q, cloud, 0.1)
+
+        res[f"link_minima_{n}_ms"] = _best_ms(mins, passes * 3)
+    # multi-configuration batch
+    qs = rng.uniform(Q_LO, Q_HI, (40, 7))
+    pb = _batch_points(rdf, qs, rng)
+    res["batch_configurations"], res["batch_points"] = len(qs), len(pb)
+    res["batch_ms"] = _best_ms(lambda: rdf.query(qs, pb), max(2, passes // 2))
+    n_dc = 1 if quick else 2
+    t = time.perf_counter()
+    for c in range(n_dc):
+        drake.query(qs[c], pb)
+    res["drake_batch_ms"] = (time.perf_counter() - t) * 1e3 * len(qs) / n_dc
+    res["drake_batch_note"] = f"measured on {n_dc} of {len(qs)} configurations, scaled"
+    res["batch_speedup_vs_drake"] = res["drake_batch_ms"] / res["batch_ms"]
+    if not quick:
+        qs10 = rng.uniform(Q_LO, Q_HI, (400, 7))
+        res["batch10_configurations"] = len(qs10)
+        res["batch10_ms"] = _best_ms(lambda: rdf.query(qs10, pb), 1)
+        res["batch10_speedup_vs_drake"] = 10 * res["drake_batch_ms"] / res["batch10_ms"]
+    # CP rank vs error vs speed (Table 3.8), on near-surface points
+    pn = _batch_points(rdf, q[None], rng, per_link=90, n_env=10)
+    pn = pn + rng.normal(scale=0.02, size=pn.shape)
+
+    def full_q() -> None:
+        rdf._fk_cache = None
+        rdf.query(q, pn)
+
+    full_ms = _best_ms(full_q, passes)
+    res["cp"] = _cp_table(rdf, q, pn, [8, 16] if quick else [4, 8, 16, 32], passes, full_ms)
+    r16 = next(r for r in res["cp"] if r["rank"] == 16)
+    res["cp16_meets_target"] = bool(r16["speedup_vs_full"] >= 2 and r16["relative_error"] < 1e-2)
+    res["meets_speed_target"] = res["speedup_vs_drake"] >= 100
+    return res
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    """Run the benchmark (see the module docstring); returns a JSON-able dict."""
+    t0 = time.perf_counter()
+    orders = (8,) if quick else ORDERS
+    cache: dict = {}
+    out: dict[str, Any] = {
+        "benchmark": "rdf", "quick": quick, "robot": "panda",
+        "machine": {"python": platform.python_version(), "processor": platform.processor(),
+                    "omp_num_threads": os.environ.get("OMP_NUM_THREADS")},
+        "orders": {},
+    }
+    for n in orders:
+        out["orders"][str(n)] = _order(n, quick, cache)
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import json
+    import sys
+
+    print(json.dumps(run(quick="--quick" in sys.argv), indent=1))

@@ -1,0 +1,20 @@
+# Thesis Sec. 1.2.5 (Fig. 1.6, 1.11): the gripper squeezes a latched cable plug (R = 2 mm) with
+# 15 N and pulls along the cable; the silicone's shear shifts the tactile map and the centroid
+# indicator stops the pull at 0.2 mm (thesis: ~15-20 N, well below the 30 N slip limit).
+name: connector_pull
+application: connector_pull
+description: Pull a latched connector until the tactile centroid indicator crosses 0.2 mm (Sec. 1.2.5)
+duration: 6.0
+time_step: 0.001
+log_period: 0.01
+camera:
+  position: [0.2, -0.2, 0.4]
+  target: [0.0, 0.0, 0.3]
+models:
+  - model: hande_tactile_5x5
+tactile:
+  - seed: 0
+    threshold: 0.0002
+    latch_stiffness: 2000.0
+    pull_speed: 0.004
+    clamp_force: 15.0

@@ -1,0 +1,389 @@
+"""Tactile application diagrams (thesis Sec. 1.2.5, 1.4.2-1.4.4).
+
+``build_tactile_calibration_diagram``: probing run in the plant, one bench cell per cable
+radius (``tactile_bench``): the fingers close and open on a fixed cable (raised-cosine cycles),
+the hydroelastic contact feeds the pad sampler -> taxel sensor -> estimator (Eq. 1.5 with the
+datasheet linear guess); the logged run (reference force = the true hydroelastic normal force
+plus seeded noise, the F/T sensor of Sec. 1.4.2) is calibrated **after the simulation, in
+``metrics``** (BO of Eq. 1.20 over Table 1.1 with ``bo_calls`` calls, and the closed-form
+identifiable beta = sqrt(E*)/k), giving the Table 1.2 lookup table; ``plot`` writes the
+convergence (Fig. 1.27), pressure comparison (Fig. 1.28) and regressor (Fig. 1.26) PNGs and
+the table (JSON/CSV) next to the main PNG.
+
+``build_connector_pull_diagram``: the gripper holds a latched cable plug (socket fixture with a
+latch spring) and pulls along the cable; the pad's shear layer shifts the pressure map and the
+centroid indicator (Sec. 1.2.5, Eq. 1.3-1.4) stops the pull at 0.2 mm; reports the pull force
+at the stop (thesis: 15-20 N) and the slip margin (30 N).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.lcm import DrakeLcm
+from pydrake.multibody.tree import PrismaticSpring
+from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
+from pydrake.systems.primitives import ConstantVectorSource
+
+from ura.systems.tactile import (
+    CalibrationTable,
+    PressurePositionRegressor,
+    ProbingData,
+    calibrate,
+    calibrate_bo,
+)
+from ura.systems.tactile.objects import OBJECTS, GraspObject, connector_fixture_sdf, object_sdf
+
+from .app import AppDiagram, add_logger
+from .scenario import Scenario, ScenarioError
+from .scenario_tactile import TactileSpec
+from .tactile_bench import BenchStation, X_W_object, build_bench, cell_origin
+
+# Shear stiffness of one pad fitted to Sec. 1.2.5: the 0.2 mm threshold at 17.5 N of total
+# pull (mid of 15-20 N), shared by the two pads -> 8.75 N / 0.2 mm per pad [N/m]. The thin-layer
+# estimate G A / t (contact_sampling.shear_stiffness) gives ~1e5 N/m for E = 2 MPa.
+K_SHEAR_THESIS = 0.5 * 17.5 / 0.2e-3
+WRIST_MASS = 1.7  # [kg] carried by each wrist z joint (wrist links + gripper)
+
+
+def _spec(scenario: Scenario) -> TactileSpec:
+    return scenario.tactile[0] if scenario.tactile else TactileSpec()
+
+
+def _no_hardware(hardware: bool, name: str) -> None:
+    if hardware:
+        raise ScenarioError(f"application {name}: only the simulated bench is wired (the "
+                            "hardware path is HandEModbus + the tactile serial board; see "
+                            "ura.systems.hardware.hande_modbus)")
+
+
+def _wrist_feedforward(builder: DiagramBuilder, bench: BenchStation) -> None:
+    for cell in bench.cells:
+        src = builder.AddSystem(ConstantVectorSource([0.0, WRIST_MASS * 9.81, 0.0]))
+        builder.Connect(src.get_output_port(), bench.plant.get_actuation_input_port(cell.wrist))
+        zero = builder.AddSystem(ConstantVectorSource([0.0, 0.0]))
+        builder.Connect(zero.get_output_port(),
+                        bench.plant.get_actuation_input_port(cell.gripper))
+
+
+# ----------------------------------------------------------------------------- calibration
+
+
+class ProbingController(LeafSystem):
+    """Finger position cycles of one probing run (Sec. 1.4.2): q(t) from R + margin to
+    R - max_indentation, raised cosine, n_cycles of cycle_time; wrist held at 0.
+
+    Outputs: ``wrist_desired_state`` (6,), ``finger_desired_state`` (4,) [m, m/s].
+    """
+
+    def __init__(self, radius: float, max_indentation: float, cycle_time: float,
+                 margin: float = 0.5e-3) -> None:
+        super().__init__()
+        self._R, self._d, self._T, self._m = radius, max_indentation, cycle_time, margin
+        t = {self.time_ticket()}
+        self.DeclareVectorOutputPort("wrist_desired_state", 6,
+                                     lambda c, o: o.SetFromVector(np.zeros(6)),
+                                     prerequisites_of_calc=t)
+        self.DeclareVectorOutputPort("finger_desired_state", 4, self._fingers,
+                                     prerequisites_of_calc=t)
+
+    def q(self, t: float) -> tuple[float, float]:
+        w = 2 * math.pi / self._T
+        s = 0.5 * (1 - math.cos(w * t))
+        q = self._R + self._m - (self._m + self._d) * s
+        v = -(self._m + self._d) * 0.5 * w * math.sin(w * t)
+        return q, v
+
+    def _fingers(self, context: Context, out: BasicVector) -> None:
+        q, v = self.q(context.get_time())
+        out.SetFromVector([q, q, v, v])
+
+
+def build_tactile_calibration_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
+                                      hardware: bool = False,
+                                      lcm: DrakeLcm | str | None = None) -> AppDiagram:
+    """Probing run + calibration (module docstring)."""
+    _no_hardware(hardware, "tactile_calibration")
+    spec = _spec(scenario)
+    radii = [r * 1e-3 for r in spec.radii_mm]
+    if not radii or any(not (0 < r < 0.012) for r in radii):
+        raise ScenarioError(f"tactile[0].radii_mm: need radii in (0, 12) mm, got "
+                            f"{spec.radii_mm}")
+    builder = DiagramBuilder()
+    objs = []
+    for k, R in enumerate(radii):
+        obj = GraspObject(f"cable_r{k}", R, (0.7, 0.7), 4100.0, 0.5)
+        objs.append([(obj.name, object_sdf(obj, length=0.04), X_W_object(k))])
+    bench = build_bench(builder, scenario, len(radii), objs, meshcat=meshcat, seed=spec.seed,
+                        noise_std=spec.noise_std, q_fingers0=[R + 0.5e-3 for R in radii])
+    _wrist_feedforward(builder, bench)
+    loggers = {}
+    period = scenario.log_period
+    for cell, R in zip(bench.cells, radii, strict=True):
+        ctrl = builder.AddNamedSystem(f"cell{cell.index}.probing", ProbingController(
+            R, spec.max_indentation, spec.cycle_time))
+        builder.Connect(ctrl.GetOutputPort("wrist_desired_state"),
+                        bench.plant.get_desired_state_input_port(cell.wrist))
+        builder.Connect(ctrl.GetOutputPort("finger_desired_state"),
+                        bench.plant.get_desired_state_input_port(cell.gripper))
+        k = cell.index
+        loggers[f"F_true_{k}"] = add_logger(builder, cell.sampler.GetOutputPort("normal_force"),
+                                            f"F_true_{k}", period)
+        loggers[f"p_tact_{k}"] = add_logger(builder, cell.estimator.GetOutputPort(
+            "mean_pressure"), f"p_tact_{k}", period)
+        loggers[f"contact_{k}"] = add_logger(builder, cell.estimator.GetOutputPort(
+            "in_contact"), f"contact_{k}", period)
+        loggers[f"q_{k}"] = add_logger(builder, bench.plant.get_state_output_port(
+            cell.gripper), f"q_{k}", period)
+        loggers[f"counts_{k}"] = add_logger(builder, cell.sensor.GetOutputPort(
+            "tactile_counts"), f"counts_{k}", period)
+    diagram = builder.Build()
+    pad_len = bench.cells[0].readout.params.pad.size[1]
+    cache: dict[str, Any] = {}
+
+    def calibrate_logs(data: dict[str, np.ndarray]) -> dict[str, Any]:
+        if cache.get("n") == len(data["time"]):
+            return cache
+        rng = np.random.default_rng(spec.seed)
+        table, results, pdata, regs = CalibrationTable(), {}, {}, {}
+        out: dict[str, Any] = {"bo_calls": spec.bo_calls, "radii": {}}
+        for k, R in enumerate(radii):
+            F = data[f"F_true_{k}"][:, 0]
+            p = data[f"p_tact_{k}"][:, 0]
+            q = data[f"q_{k}"][:, 0]
+            F_ref = F + spec.force_noise_std * rng.standard_normal(F.shape)
+            keep = (data[f"contact_{k}"][:, 0] > 0.5) & (F_ref > 0.5) & np.isfinite(p) & (p > 0)
+            try:
+                d = ProbingData(F_ref[keep], p[keep], R, pad_len, position=q[keep],
+                                time=data["time"][keep])
+            except ValueError as exc:  # e.g. a run too short to load the pad
+                out["radii"][f"{R * 1e3:g} mm"] = {"error": str(exc)}
+                continue
+            res = calibrate_bo(d, n_calls=spec.bo_calls, random_state=spec.seed + k,
+                               n_initial_points=min(10, max(1, spec.bo_calls - 4)))
+            ident = calibrate(d, method="identified")
+            table.add(res)
+            results[R], pdata[R] = res, d
+            closing = np.gradient(q)[keep] < 0
+            try:
+                regs[R] = PressurePositionRegressor.fit(d.p_tact[closing], d.position[closing])
+            except ValueError:
+                pass
+            th = res.theta
+            out["radii"][f"{R * 1e3:g} mm"] = {
+                "samples": d.n, "k": float(th[4]), "nu_sili": float(th[2]),
+                "nu_cable": float(th[3]), "E_sili": float(th[0]), "E_cable": float(th[1]),
+                "E_cable_gt_E_sili": bool(th[1] > th[0]), "E_star": res.E_star,
+                "bo_residual": res.cost, "bo_seconds": res.elapsed_s,
+                "beta_bo": res.beta, "beta_identified": res.identified.beta,
+                "identified_residual": ident.cost, "identified_seconds": ident.elapsed_s,
+                "gamma_free_fit": res.identified.gamma,
+                "max_force_N": float(d.force.max()),
+                "regressor_r2": regs[R].r2 if R in regs else None,
+            }
+        cache.clear()
+        cache.update(n=len(data["time"]), table=table, results=results, data=pdata,
+                     regs=regs, metrics=out)
+        return cache
+
+    def metrics(data: dict[str, np.ndarray]) -> dict[str, Any]:
+        if len(data["time"]) == 0:
+            return {}
+        m = calibrate_logs(data)["metrics"]
+        m["all_physically_consistent"] = all(v.get("E_cable_gt_E_sili", False)
+                                             for v in m["radii"].values())
+        return m
+
+    def plot(path: Path, data: dict[str, np.ndarray], title: str) -> Path:
+        from ura.systems.tactile import plots
+
+        c = calibrate_logs(data)
+        if not c["results"]:
+            raise ValueError("tactile_calibration: no radius has loaded samples to plot")
+        path = Path(path)
+        stem = path.with_suffix("")
+        plots.plot_cost_convergence(c["results"], f"{stem}_bo_convergence.png")
+        if c["regs"]:
+            plots.plot_regressor({r: c["data"][r] for r in c["regs"]}, c["regs"],
+                                 f"{stem}_regressor.png")
+        c["table"].save(f"{stem}_table.json")
+        c["table"].save(f"{stem}_table.csv")
+        return plots.plot_pressure_comparison(c["data"], c["results"], path)
+
+    return AppDiagram(diagram, bench, loggers=loggers, metrics=metrics, plot=plot,  # type: ignore[arg-type]
+                      extras={"bench": bench})
+
+
+# ----------------------------------------------------------------------------- connector
+
+
+class ConnectorPullController(LeafSystem):
+    """Close to the clamp force, then pull along the cable until the centroid indicator
+    (|c - c0| along the pull, Sec. 1.2.5) reaches the threshold; then hold.
+
+    Inputs: ``centroid`` (2,) [m] (estimator, pad frame), ``normal_force`` (1,) [N] (true
+    contact force, for the clamp phase), ``finger_state`` (4,).
+    Outputs: ``wrist_desired_state`` (6,), ``finger_desired_state`` (4,), ``phase`` (1,):
+    0 closing, 1 pulling, 2 stopped by the indicator; ``indicator`` (1,) [m].
+    State: phase, wrist x target, finger target, c0 (2), t_phase.
+    """
+
+    def __init__(self, radius: float, clamp_force: float, pull_speed: float,
+                 threshold: float, period: float = 0.002) -> None:
+        super().__init__()
+        self._R, self._F, self._v, self._th, self._dt = (radius, clamp_force, pull_speed,
+                                                         threshold, period)
+        self._c = self.DeclareVectorInputPort("centroid", 2)
+        self._f = self.DeclareVectorInputPort("normal_force", 1)
+        self._s = self.DeclareDiscreteState(np.array([0, 0, radius + 3e-4, 0, 0, 0, 0], float))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        xd = {self.xd_ticket()}
+        self.DeclareVectorOutputPort("wrist_desired_state", 6, self._wrist,
+                                     prerequisites_of_calc=xd)
+        self.DeclareVectorOutputPort("finger_desired_state", 4, self._fingers,
+                                     prerequisites_of_calc=xd)
+        self.DeclareVectorOutputPort("phase", 1, lambda c, o: o.SetFromVector(
+            [c.get_discrete_state(self._s).value()[0]]), prerequisites_of_calc=xd)
+        self.DeclareVectorOutputPort("indicator", 1, lambda c, o: o.SetFromVector(
+            [c.get_discrete_state(self._s).value()[6]]), prerequisites_of_calc=xd)
+
+    def _update(self, context: Context, state) -> None:
+        s = np.array(context.get_discrete_state(self._s).value())
+        c = np.asarray(self._c.Eval(context))
+        F = float(self._f.Eval(context)[0])
+        if s[0] == 0:  # squeeze until the clamp force is reached, then settle
+            if F < self._F:
+                s[2] -= 2e-6
+            else:
+                s[5] += self._dt
+                if s[5] > 0.1 and np.all(np.isfinite(c)):
+                    s[0], s[3], s[4], s[5] = 1, c[0], c[1], 0
+        elif s[0] == 1:
+            s[1] += self._v * self._dt
+            # pulling along +x of the world = along the cable; in the pad frame that is the
+            # pad y axis (cable along pad y); indicator along it (sign-free magnitude)
+            ind = abs(c[1] - s[4]) if np.all(np.isfinite(c)) else 0.0
+            s[6] = ind
+            if ind >= self._th:
+                s[0] = 2
+        state.set_value(self._s, s)
+
+    def _wrist(self, context: Context, out: BasicVector) -> None:
+        s = context.get_discrete_state(self._s).value()
+        out.SetFromVector([s[1], 0, 0, self._v if s[0] == 1 else 0.0, 0, 0])
+
+    def _fingers(self, context: Context, out: BasicVector) -> None:
+        q = context.get_discrete_state(self._s).value()[2]
+        out.SetFromVector([q, q, 0, 0])
+
+
+def build_connector_pull_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
+                                 hardware: bool = False,
+                                 lcm: DrakeLcm | str | None = None) -> AppDiagram:
+    """Connector pull with the tactile stop (module docstring)."""
+    _no_hardware(hardware, "connector_pull")
+    spec = _spec(scenario)
+    R = 2.0e-3
+    builder = DiagramBuilder()
+    origin = tuple(float(v) for v in cell_origin(0))
+
+    def springs(plant, objects) -> None:
+        add_latch_spring(plant, objects[0]["connector_fixture"], spec.latch_stiffness)
+
+    bench = build_bench(builder, scenario, 1,
+                        [[("connector_fixture", connector_fixture_sdf(R, origin=origin), None)]],
+                        meshcat=meshcat, seed=spec.seed, noise_std=spec.noise_std,
+                        q_fingers0=[R + 3e-4], pre_finalize=springs,
+                        k_shear=K_SHEAR_THESIS)
+    cell = bench.cells[0]
+    _wrist_feedforward(builder, bench)
+    ctrl = builder.AddNamedSystem("connector.controller", ConnectorPullController(
+        R, spec.clamp_force, spec.pull_speed, spec.threshold))
+    builder.Connect(cell.estimator.GetOutputPort("centroid"), ctrl.GetInputPort("centroid"))
+    builder.Connect(cell.sampler.GetOutputPort("normal_force"),
+                    ctrl.GetInputPort("normal_force"))
+    builder.Connect(ctrl.GetOutputPort("wrist_desired_state"),
+                    bench.plant.get_desired_state_input_port(cell.wrist))
+    builder.Connect(ctrl.GetOutputPort("finger_desired_state"),
+                    bench.plant.get_desired_state_input_port(cell.gripper))
+    period = scenario.log_period
+    loggers = {
+        "phase": add_logger(builder, ctrl.GetOutputPort("phase"), "phase", period),
+        "indicator": add_logger(builder, ctrl.GetOutputPort("indicator"), "indicator", period),
+        "F_t": add_logger(builder, cell.sampler.GetOutputPort("tangential_force"), "F_t",
+                          period),
+        "F_n": add_logger(builder, cell.sampler.GetOutputPort("normal_force"), "F_n", period),
+        "plug": add_logger(builder, bench.plant.get_state_output_port(
+            cell.objects["connector_fixture"]), "plug", period),
+        "wrist": add_logger(builder, bench.plant.get_state_output_port(cell.wrist), "wrist",
+                            period),
+    }
+    diagram = builder.Build()
+
+    def metrics(data: dict[str, np.ndarray]) -> dict[str, Any]:
+        if len(data["time"]) == 0:
+            return {}
+        phase = data["phase"][:, 0]
+        stopped = np.flatnonzero(phase >= 2)
+        x_plug = data["plug"][:, 0]
+        F_latch = -spec.latch_stiffness * x_plug  # spring force holding the plug [N]
+        Ft = 2.0 * np.abs(data["F_t"][:, 1])  # both pads carry the pull [N]
+        i = int(stopped[0]) if stopped.size else len(phase) - 1
+        return {
+            "stopped_by_indicator": bool(stopped.size),
+            "stop_time_s": float(data["time"][i]),
+            "indicator_at_stop_mm": float(data["indicator"][i, 0] * 1e3),
+            "threshold_mm": spec.threshold * 1e3,
+            "pull_force_at_stop_N": float(abs(F_latch[i])),
+            "tangential_force_at_stop_N": float(Ft[i]),
+            "thesis_band_N": [15.0, 20.0],
+            "in_thesis_band": bool(15.0 <= abs(F_latch[i]) <= 20.0),
+            "slip_limit_N": 30.0,
+            "below_slip_limit": bool(abs(F_latch[i]) < 30.0),
+            "normal_force_N": float(data["F_n"][i, 0]),
+            "wrist_slip_mm": float(abs(data["wrist"][i, 0] - x_plug[i]) * 1e3),
+        }
+
+    def plot(path: Path, data: dict[str, np.ndarray], title: str) -> Path:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        t = data["time"]
+        fig, ax = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+        ax[0].plot(t, data["indicator"][:, 0] * 1e3, label="centroid indicator")
+        ax[0].axhline(spec.threshold * 1e3, color="r", ls="--", label="threshold 0.2 mm")
+        ax[0].set_ylabel("[mm]")
+        ax[0].legend(fontsize=8)
+        ax[1].plot(t, np.abs(spec.latch_stiffness * data["plug"][:, 0]), label="latch force")
+        ax[1].plot(t, 2 * np.abs(data["F_t"][:, 1]), "--", label="friction on pads")
+        ax[1].axhspan(15, 20, color="g", alpha=0.15, label="thesis 15-20 N")
+        ax[1].axhline(30, color="r", ls=":", label="slip limit 30 N")
+        ax[1].set_ylabel("[N]")
+        ax[1].legend(fontsize=8)
+        ax[2].plot(t, data["phase"][:, 0])
+        ax[2].set_ylabel("phase")
+        ax[2].set_xlabel("time [s]")
+        fig.suptitle(title)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return Path(path)
+
+    app = AppDiagram(diagram, bench, loggers=loggers, metrics=metrics, plot=plot,  # type: ignore[arg-type]
+                     extras={"bench": bench})
+    app.extras["latch_stiffness"] = spec.latch_stiffness
+    return app
+
+
+def add_latch_spring(plant, instance, stiffness: float) -> None:
+    """PrismaticSpring on the fixture's latch joint (nominal 0)."""
+    plant.AddForceElement(PrismaticSpring(plant.GetJointByName("latch", instance), 0.0,
+                                          stiffness))
+
+
+__all__ = ["OBJECTS", "build_connector_pull_diagram", "build_tactile_calibration_diagram"]

@@ -1,0 +1,259 @@
+"""Flat (link, point)-pair evaluation of link SDFs, BLAS-contracted (Eq. 3.53-3.56, 3.71-3.72,
+3.78-3.81).
+
+Pure numpy. :class:`PairEvaluator` evaluates K pairs ``(link l_k, point p_k)`` given as a
+flat, link-sorted list, which is what culled queries need (only the pairs whose link bounding
+sphere is close enough are evaluated) and what the dense query becomes after reshaping
+(L, M) -> (L * M,). It computes exactly the function of :class:`~.link.SdfBatch` (same
+normalisation, spherical/ellipsoidal extension with the C^1 blending of
+:mod:`.projection`), only organised so that the O(N^3) part of every contraction is one BLAS
+matrix product per link:
+
+    f = sum_ijk W_ijk phi_i(x) phi_j(y) phi_k(z)
+      = sum_i phi_i(x) [ (Phi_y (x) Phi_z) W_(i)^T ]_i                      (Eq. 3.75)
+
+with ``(Phi_y (x) Phi_z)`` the (K, N^2) row-wise outer products of the y and z bases (and
+their derivatives, one row block per needed derivative pair), W_(i) the mode-1 unfolding
+(N, N^2). The x contraction is a row-wise dot (N per pair). For CP fields (Eq. 3.78, 3.81)
+each mode is a (K, N) @ (N, R) product and the rank sum a row-wise dot.
+
+Shapes: K pairs, N order (padded to the largest), R rank. Units: p [m] in each link's mesh
+frame; distances [m]; gradients w.r.t. p dimensionless.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.special import comb
+
+from .bernstein import derivative_matrix
+from .link import SdfBatch
+from .projection import ellipsoid_project, extend_outside
+from .training import D_MAX, D_MIN
+
+__all__ = ["PairEvaluator"]
+
+_SPAN = D_MAX - D_MIN
+
+# derivative triples (dx, dy, dz) of the outputs: value, gradient (x, y, z), Hessian entries
+_VAL_GRAD = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)]
+_HESS = [(2, 0, 0), (0, 2, 0), (0, 0, 2), (1, 1, 0), (1, 0, 1), (0, 1, 1)]
+_ALL = _VAL_GRAD + _HESS
+
+
+def basis0(t: np.ndarray, order: int) -> np.ndarray:
+    """Order-N Bernstein basis (Eq. 3.32) at t (M,): (N, M) (points last, contiguous), from
+    power tables built by cumulative products: C(N-1, n) t^n (1 - t)^(N-1-n)."""
+    m = len(t)
+    tp = np.empty((order, m))
+    sp = np.empty((order, m))
+    tp[0] = 1.0
+    sp[0] = 1.0
+    if order > 1:
+        tp[1] = t
+        np.subtract(1.0, t, out=sp[1])
+        for i in range(2, order):  # (np.cumprod along axis 0 is much slower)
+            np.multiply(tp[i - 1], t, out=tp[i])
+            np.multiply(sp[i - 1], sp[1], out=sp[i])
+    return comb(order - 1, np.arange(order))[:, None] * tp * sp[::-1]
+
+
+def _derivative_powers(order: int) -> list[np.ndarray]:
+    """[I, D, D^2] (each (n, n)) of the order-``order`` basis, in Bernstein coordinates."""
+    d = derivative_matrix(order)
+    return [np.eye(order), d, d @ d]
+
+
+class PairEvaluator:
+    """Evaluate the link SDFs of an :class:`~.link.SdfBatch` on flat (link, point) pairs.
+
+    ``evaluate(link, p_M)`` with ``link`` (K,) sorted non-decreasing and ``p_M`` (K, 3) [m]
+    in the mesh frames returns distances (K,) [m] and gradients (K, 3); equal to
+    ``SdfBatch.evaluate`` on the same points (to rounding).
+
+    Derivatives are folded into the weights once (Phi' = Phi D, :func:`~.bernstein.
+    derivative_matrix`): the x-gradient field has weights D^T-contracted along x, etc., so
+    every output (value, 3 gradient and 6 Hessian entries, already in normalised units,
+    Eq. 3.55-3.56) is one more column block of the same BLAS product and only the order-N
+    basis itself is evaluated per point.
+    """
+
+    def __init__(self, batch: SdfBatch, chunk: int = 8192) -> None:
+        self.batch = batch
+        self.L = len(batch)
+        self.centers = np.ascontiguousarray(batch.st.centers.T)  # (3, L)
+        self.scales = batch.st.scales
+        self.orders = np.array(batch.st.orders)
+        self.n = int(self.orders.max())
+        self.tau = batch.tau
+        self.projection = batch.projection
+        self.cp = batch.cp
+        self.chunk = int(chunk)
+        self._uniform = bool(np.all(self.orders == self.n))
+        n, L = self.n, self.L
+        dpow = {o: _derivative_powers(o) for o in set(self.orders.tolist())}
+        if self.cp:
+            fac = batch.cp_factors  # (3, L, N, R)
+            r = fac.shape[-1]
+            self.rank = r
+            # per axis and link: [A, D A, D^2 A]^T / span^d, (3 R, N)
+            self.fac = np.zeros((3, L, 3 * r, n))
+            for li, o in enumerate(self.orders):
+                o = int(o)
+                for d in range(3):
+                    m = dpow[o][d] / _SPAN**d
+                    self.fac[:, li, d * r:(d + 1) * r, :o] = np.swapaxes(
+                        m @ fac[:, li, :o], 1, 2)
+                self.fac[0, li] *= np.tile(batch.cp_lam[li], 3)[:, None]  # lambda_r into x
+        else:
+            self.w_g = np.zeros((L, len(_VAL_GRAD) * n, n * n))
+            self.w_h = np.zeros((L, len(_ALL) * n, n * n))
+            for li, o in enumerate(self.orders):
+                o = int(o)
+                w = batch.weights[li, :o, :o, :o]
+                dp = dpow[o]
+                blocks = np.zeros((len(_ALL), n, n, n))
+                for k, (dx, dy, dz) in enumerate(_ALL):
+                    wd = np.einsum("ia,jb,kc,abc->ijk", dp[dx], dp[dy], dp[dz], w)
+                    blocks[k, :o, :o, :o] = wd / _SPAN ** (dx + dy + dz)
+                # W[out n + i, j n + k] = W^out_ijk
+                wt = blocks.reshape(len(_ALL) * n, n * n)
+                self.w_h[li] = wt
+                self.w_g[li] = wt[: len(_VAL_GRAD) * n]
+
+    # ------------------------------------------------------------------ bases
+    def _bases(self, t: np.ndarray, link: np.ndarray) -> np.ndarray:
+        """Order-N_l bases of the three axes at t (3, K): (3, N, K), zero-padded per link."""
+        n, k = self.n, t.shape[1]
+        if self._uniform:
+            return basis0(t.reshape(-1), n).reshape(n, 3, k).transpose(1, 0, 2)
+        out = np.zeros((3, n, k))
+        lo = self.orders[link]
+        for o in np.unique(lo):
+            sel = np.flatnonzero(lo == o)
+            o = int(o)
+            b = basis0(t[:, sel].reshape(-1), o).reshape(o, 3, len(sel))
+            out[:, :o, sel] = b.transpose(1, 0, 2)
+        return out
+
+    # ------------------------------------------------------------------ fields
+    def _field(self, x: np.ndarray, link: np.ndarray, hess: bool) -> np.ndarray:
+        """Field outputs (O, K) w.r.t. normalised x (3, K): rows value, gradient (x, y, z)
+        and, if ``hess``, Hessian xx, yy, zz, xy, xz, yz (Eq. 3.53-3.56, or 3.78/3.81 for
+        CP), for link-sorted pairs."""
+        k, n = x.shape[1], self.n
+        b = self._bases((x - D_MIN) / _SPAN, link)  # (3, N, K)
+        starts = np.searchsorted(link, np.arange(self.L + 1))
+        outs = _ALL if hess else _VAL_GRAD
+        if self.cp:
+            r = self.rank
+            g = np.empty((3, 3 * r, k))
+            for li in range(self.L):
+                s, e = starts[li], starts[li + 1]
+                if e > s:
+                    for ax in range(3):
+                        g[ax, :, s:e] = self.fac[ax, li] @ b[ax, :, s:e]
+            g = g.reshape(3, 3, r, k)  # lambda is folded into the x factors
+            xy = {}
+            res = np.empty((len(outs), k))
+            for o, (dx, dy, dz) in enumerate(outs):
+                if (dx, dy) not in xy:
+                    xy[dx, dy] = g[0, dx] * g[1, dy]
+                res[o] = np.einsum("rk,rk->k", xy[dx, dy], g[2, dz])
+            return res
+        w = self.w_h if hess else self.w_g
+        no = len(outs)
+        byz = (b[1][:, None, :] * b[2][None, :, :]).reshape(n * n, k)  # Phi_y (x) Phi_z
+        f = np.empty((no * n, k))
+        for li in range(self.L):
+            s, e = starts[li], starts[li + 1]
+            if e > s:  # one (outputs N, N^2) @ (N^2, K_l) BLAS product per link
+                f[:, s:e] = w[li] @ byz[:, s:e]
+        f = f.reshape(no, n, k)
+        f *= b[0][None]
+        return f.sum(axis=1)
+
+    def _normalised(self, x: np.ndarray, link: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """f_hat (K,) and grad_x f_hat (3, K) at normalised x (3, K), extended outside the
+        domain (Eq. 3.37-3.40/3.51 with the C^1 blending of :mod:`.projection`)."""
+        tau = self.tau
+        if self.projection == "sphere":
+            r2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
+            out = r2 > 1.0
+            if not out.any():
+                res = self._field(x, link, False)
+                return res[0], res[1:4]
+            # pi(x) = x / |x| (Eq. 3.37-3.39), one pass over inside and projected points
+            r = np.sqrt(r2)
+            rs = np.where(out, r, 1.0)
+            nrm = x / rs
+            res = self._field(np.where(out, nrm, x), link, tau > 0)
+            v, g = res[0].copy(), res[1:4].copy()
+            xo = np.flatnonzero(out)
+            n, ro, vo, go = nrm[:, xo], rs[xo], v[xo], g[:, xo]
+            d = ro - 1.0
+            gn = np.einsum("ik,ik->k", n, go)  # normal derivative g(pi)
+            if tau > 0:
+                hxx, hyy, hzz, hxy, hxz, hyz = res[4:, xo]
+                hn = np.stack([hxx * n[0] + hxy * n[1] + hxz * n[2],
+                               hxy * n[0] + hyy * n[1] + hyz * n[2],
+                               hxz * n[0] + hyz * n[1] + hzz * n[2]])
+                grad_gn = hn + (go - n * gn)  # H n + Dn^T grad (unit ball: I - n n^T)
+                e = np.exp(-d / tau)
+                beta = tau * (1.0 - e)
+                v[xo] = vo + d + (gn - 1.0) * beta
+                inner = go + beta * grad_gn
+                ni = np.einsum("ik,ik->k", n, inner)
+                # J^T inner + (1 + (g - 1) beta') n, J = (I - n n^T) / |x| (Eq. 3.60)
+                g[:, xo] = (inner - n * ni) / ro + (1.0 + (gn - 1.0) * e) * n
+            else:
+                v[xo] = vo + d  # Eq. (3.40)
+                g[:, xo] = (go - n * gn) / ro + n  # Eq. (3.62)
+            return v, g
+        b = self.batch
+        xt = x.T
+        y = np.einsum("kji,kj->ki", b.el_rot[link], xt - b.el_center[link])
+        inside = np.sum((y / b.el_axes[link]) ** 2, axis=-1) <= 1.0
+        if inside.all():
+            res = self._field(x, link, False)
+            return res[0], res[1:4]
+        out = ~inside
+        lo = link[out]
+        pr = ellipsoid_project(xt[out], b.el_center[lo], b.el_rot[lo], b.el_axes[lo])
+        x_eval = x.copy()
+        x_eval[:, out] = pr.point.T
+        res = self._field(x_eval, link, tau > 0)
+        v, g = res[0].copy(), res[1:4].T.copy()
+        h = None
+        if tau > 0:
+            hxx, hyy, hzz, hxy, hxz, hyz = res[4:, out]
+            h = np.stack([np.stack([hxx, hxy, hxz], -1), np.stack([hxy, hyy, hyz], -1),
+                          np.stack([hxz, hyz, hzz], -1)], axis=-2)
+        v[out], g[out] = extend_outside(v[out], g[out], h, pr, tau)
+        return v, g.T
+
+    def evaluate_t(self, link: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`evaluate` with points last: p (3, K) [m] -> (K,), gradients (3, K)."""
+        link = np.asarray(link)
+        k = len(link)
+        if k == 0:
+            return np.zeros(0), np.zeros((3, 0))
+        x = (p - self.centers[:, link]) / self.scales[link]  # Eq. (3.35)
+        if k <= self.chunk:
+            v, g = self._normalised(x, link)
+        else:
+            v, g = np.empty(k), np.empty((3, k))
+            for s in range(0, k, self.chunk):
+                sl = slice(s, s + self.chunk)
+                v[sl], g[:, sl] = self._normalised(x[:, sl], link[sl])
+        return v * self.scales[link], g  # Eq. (3.36)
+
+    def evaluate(self, link: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distances (K,) [m] and gradients (K, 3) for K link-sorted pairs.
+
+        Args:
+            link: (K,) int link index, sorted non-decreasing.
+            p: (K, 3) [m] each point in its link's mesh frame.
+        """
+        v, g = self.evaluate_t(link, np.ascontiguousarray(np.asarray(p, float).T))
+        return v, g.T
