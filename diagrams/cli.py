@@ -141,10 +141,16 @@ def _print_summary(summary: dict[str, Any]) -> None:
     print(f"{summary['scenario']} ({summary['backend']}): simulated "
           f"{summary['simulated_time_s']:.3f} s in {summary['wall_time_s']:.2f} s "
           f"(real-time factor {summary['real_time_factor']:.2f})", file=sys.stderr)
-    for robot, m in summary["metrics"].items():
-        values = ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
-                           for k, v in m.items())
-        print(f"  {robot}: {values}", file=sys.stderr)
+    def show(v: Any) -> str:
+        return f"{v:.4g}" if isinstance(v, float) else str(v)
+
+    for name, m in summary["metrics"].items():
+        if isinstance(m, dict):
+            values = ", ".join(f"{k} {show(v)}" for k, v in m.items()
+                               if not isinstance(v, (dict, list)))
+        else:
+            values = show(m)
+        print(f"  {name}: {values}", file=sys.stderr)
     for kind, path in summary["outputs"].items():
         print(f"  wrote {kind}: {path}", file=sys.stderr)
 

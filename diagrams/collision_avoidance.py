@@ -9,8 +9,8 @@ Its environment cloud (``environment_cloud``, a ``perception`` entry) is built h
     static plane grid (e.g. the table top) ─────────────────────────────────┘
 
 and :class:`CollisionAvoidanceVisualizer` draws, in the Meshcat replay, the raw cloud (blue),
-the environment cloud (red), the spurious points (orange) and one repulsion arrow per
-monitored link (length and colour by activation), as in Fig. 4.15. :func:`ca_metrics` reports
+the environment cloud (red), the spurious points (orange) and one normalised repulsion
+arrow per active monitored link (magenta), as in Fig. 4.15. :func:`ca_metrics` reports
 clearances, activations and step times.
 """
 
@@ -247,8 +247,13 @@ class CollisionAvoidanceVisualizer(LeafSystem):
         self._visible: dict[str, str] = {}
         for i, label in enumerate(task.row_labels):
             path = f"{self.prefix}/arrows/{i}"
-            meshcat.SetObject(f"{path}/shaft/geom", Cylinder(0.006, 1.0), Rgba(1, 0.2, 0.1, 1))
-            meshcat.SetTransform(f"{path}/shaft/geom", RigidTransform([0, 0, 0.5]))
+            # a normalised repulsion arrow (as in Fig. 4.15): shaft and a wider tip
+            meshcat.SetObject(f"{path}/shaft", Cylinder(0.005, 0.8 * arrow_length),
+                              Rgba(1.0, 0.15, 0.6, 1.0))
+            meshcat.SetTransform(f"{path}/shaft", RigidTransform([0, 0, 0.4 * arrow_length]))
+            meshcat.SetObject(f"{path}/tip", Cylinder(0.011, 0.2 * arrow_length),
+                              Rgba(1.0, 0.15, 0.6, 1.0))
+            meshcat.SetTransform(f"{path}/tip", RigidTransform([0, 0, 0.9 * arrow_length]))
             meshcat.SetProperty(path, "visible", False)
             del label
         self.DeclarePeriodicPublishEvent(self.period, 0.0, self._draw)
@@ -288,8 +293,6 @@ class CollisionAvoidanceVisualizer(LeafSystem):
             if shown:
                 away = -res["normal_W"][i]  # repulsion: away from the obstacle
                 self.meshcat.SetTransform(path, _arrow_pose(res["p_robot_W"][i], away), t)
-                self.meshcat.SetProperty(f"{path}/shaft", "scale",
-                                         [1.0, 1.0, float(self.arrow_length * max(a, 0.15))], t)
         self._frame += 1
 
 
@@ -311,6 +314,13 @@ def ca_metrics(task: CollisionAvoidanceTask, data: Mapping[str, np.ndarray],
         out["max_ca_activation"] = float(act.max())
         out["max_activation_per_link"] = {label: float(act[:, i].max())
                                           for i, label in enumerate(task.row_labels)}
+    report = data.get(f"{task.name}.cloud_report")
+    if report is not None and len(report) > 1:
+        from ura.systems.perception.systems import CloudPipeline
+
+        fields = CloudPipeline.report_fields()
+        r = np.asarray(report)[1:]
+        out["cloud_mean_points"] = {f: float(r[:, i].mean()) for i, f in enumerate(fields)}
     times = np.asarray(step_times_s, float) * 1e3
     if times.size:
         out["step_time_ms_p50"] = float(np.percentile(times, 50))

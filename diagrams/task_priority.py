@@ -724,7 +724,8 @@ def build_task_priority_diagram(
             raise ScenarioError(f"task_priority[{ctrl.index}]: {exc}") from None
         ctrl.system = system
         systems[ctrl.name] = system
-        _add_collision_inputs(builder, station, scenario, ctrl, meshcat)
+        for key, port in _add_collision_inputs(builder, station, scenario, ctrl, meshcat):
+            loggers[key] = add_logger(builder, port, key, period)
         for port in ("u", "level_scale"):
             loggers[f"{ctrl.name}.{port}"] = add_logger(
                 builder, system.GetOutputPort(port), f"{ctrl.name}.{port}", period)
@@ -751,10 +752,13 @@ def build_task_priority_diagram(
 
 
 def _add_collision_inputs(builder: DiagramBuilder, station: Station, scenario: Scenario,
-                          ctrl: BuiltController, meshcat: Meshcat | None) -> None:
-    """Environment clouds (and the Meshcat drawing) of the controller's CA tasks."""
+                          ctrl: BuiltController, meshcat: Meshcat | None
+                          ) -> list[tuple[str, Any]]:
+    """Environment clouds (and the Meshcat drawing) of the controller's CA tasks; returns
+    the (log key, port) pairs worth logging (the camera pipeline's point counts)."""
     from .collision_avoidance import CollisionAvoidanceVisualizer, add_environment_cloud
 
+    to_log = []
     for bt in ctrl.tasks:
         if bt.spec.type != "collision_avoidance":
             continue
@@ -765,6 +769,8 @@ def _add_collision_inputs(builder: DiagramBuilder, station: Station, scenario: S
                                           task, bt.where)
             builder.Connect(cloud.points, ctrl.system.GetInputPort(f"{task.name}.points_W"))
             bt.cloud = cloud
+            if cloud.pipeline is not None:
+                to_log.append((f"{task.name}.cloud_report", cloud.pipeline.GetOutputPort("report")))
         if meshcat is None:
             continue
         # one drawing per camera frame (at most 20 Hz without a camera)
@@ -781,6 +787,7 @@ def _add_collision_inputs(builder: DiagramBuilder, station: Station, scenario: S
                 builder.Connect(cloud.raw, viz.GetInputPort("raw_W"))
             if cloud.spurious is not None:
                 builder.Connect(cloud.spurious, viz.GetInputPort("spurious_W"))
+    return to_log
 
 
 def _draw_references(meshcat: Meshcat, controllers: Sequence[BuiltController],
@@ -939,10 +946,65 @@ def task_priority_metrics(controllers: Sequence[BuiltController], data: Logs) ->
                           "max_activation": float(act[1:].max()),
                           "band": [bt.spec.sigma_lower, bt.spec.sigma_upper]})
             out[name] = m
+        ca = _collision_summary(ctrl, data, out)
+        if ca:
+            out.setdefault("collision_avoidance", {})[ctrl.name] = ca
         scale = data[f"{ctrl.name}.level_scale"]
         out[ctrl.name] = {"period_s": ctrl.spec.period, "robots": list(ctrl.kinematics.layouts),
                           "min_level_scale": scale[1:].min(axis=0).tolist()}
     out["duration_s"] = float(t[-1])
+    return out
+
+
+def _waypoints_reached(ctrl: BuiltController, bt: BuiltTask, q_all: np.ndarray,
+                       t: np.ndarray) -> dict[str, list[bool]]:
+    """Per EE frame: was each waypoint reached (error below the completion tolerance at some
+    instant between its time and the next waypoint's, or the end of the run)?"""
+    tol = ctrl.spec.completion_tolerance
+    out = {}
+    for i, key in enumerate(bt.frames):
+        p, _ = _ee_poses(ctrl, q_all, key)
+        knots = list(bt.spec.cartesian_references[i].times)
+        reached = []
+        for k, tk in enumerate(knots):
+            end = knots[k + 1] if k + 1 < len(knots) else t[-1] + 1.0
+            window = (t >= tk - 1e-9) & (t < end)
+            target = bt.cartesian[i].evaluate(tk).p
+            err = np.linalg.norm(p[window] - target, axis=1)
+            reached.append(bool(err.size and err.min() < tol))
+        out[key] = reached
+    return out
+
+
+def _collision_summary(ctrl: BuiltController, data: Logs, per_task: dict[str, Any]
+                       ) -> dict[str, Any]:
+    """The collision-avoidance figures of one controller (the issue's JSON keys)."""
+    cas = [bt for bt in ctrl.tasks if bt.spec.type == "collision_avoidance"]
+    if not cas:
+        return {}
+    t = data["time"]
+    q_all = _robot_q(ctrl, data)
+    m = [per_task[bt.task.name] for bt in cas]
+    out: dict[str, Any] = {
+        "min_clearance_m": min(x.get("min_clearance_m", math.inf) for x in m),
+        "d_safe_m": min(min(x["d_safe_m"], x["d_safe_self_m"]) for x in m),
+        "max_ca_activation": max(x.get("max_ca_activation", 0.0) for x in m),
+    }
+    finals, reached = [], {}
+    for bt in ctrl.tasks:
+        if bt.spec.type == "end_effector":
+            finals += [f["final_position_error_m"]
+                       for f in per_task[bt.task.name]["frames"].values()]
+            reached.update(_waypoints_reached(ctrl, bt, q_all, t))
+    out["final_ee_error_m"] = max(finals) if finals else math.nan
+    out["waypoints_reached"] = reached
+    out["completed"] = bool(all(all(v) for v in reached.values())
+                            and out["final_ee_error_m"] < ctrl.spec.completion_tolerance
+                            and out["min_clearance_m"] > out["d_safe_m"])
+    times = np.asarray(ctrl.system.step_times_s if ctrl.system else (), float) * 1e3
+    if times.size:
+        out["step_time_ms_p50"] = float(np.percentile(times, 50))
+        out["step_time_ms_p99"] = float(np.percentile(times, 99))
     return out
 
 

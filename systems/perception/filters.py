@@ -115,7 +115,7 @@ class CloudFilterParams:
     sor_std_ratio: float = 2.0
     ror_radius: float = 0.03
     ror_min_neighbors: int = 4
-    self_tolerance: float = 0.02
+    self_tolerance: float = 0.015
     min_z: float = -np.inf
 
     def validate(self) -> None:

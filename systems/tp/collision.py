@@ -148,15 +148,39 @@ def _rdf_neighbours(rdf: Any) -> set[tuple[int, int]]:
     return pairs
 
 
+def _chain_distances(rdf: Any) -> np.ndarray:
+    """(L, L) number of joints between RDF links along the kinematic tree (BFS over the
+    neighbour pairs of :func:`_rdf_neighbours`)."""
+    L = len(rdf.link_names)
+    adjacent = [[] for _ in range(L)]
+    for a, b in _rdf_neighbours(rdf):
+        adjacent[a].append(b)
+    out = np.full((L, L), np.iinfo(np.int64).max)
+    for start in range(L):
+        out[start, start] = 0
+        frontier = [start]
+        while frontier:
+            nxt = []
+            for a in frontier:
+                for b in adjacent[a]:
+                    if out[start, b] > out[start, a] + 1:
+                        out[start, b] = out[start, a] + 1
+                        nxt.append(b)
+            frontier = nxt
+    return out
+
+
 class SelfCollisionMap:
     """Which (robot, link) pairs can collide (the precomputed collision map, Sec. 4.4.5).
 
     ``allowed[(r, a), (s, b)]`` is True if link a of robot r must watch link b of robot s.
-    Within one robot a pair is kept unless the links are the same, kinematic neighbours, or
-    (over ``samples`` seeded configurations within the joint limits) always closer than
-    ``always`` [m] (they touch by construction, e.g. the two fingers) or never closer than
-    ``never`` [m]. Pairs of different robots are always kept (their bases may move relative
-    to each other's reach; the query's culling makes far pairs cheap).
+    Within one robot a pair is kept unless the links are fewer than ``chain_gap`` joints
+    apart along the kinematic chain (the same link, neighbours, and near neighbours whose
+    contact the joint limits already prevent: the "adjacent" pairs an SRDF disables), or
+    (over ``samples`` seeded configurations within the joint limits) they are always closer
+    than ``always`` [m] (they touch by construction, e.g. the two fingers) or never closer
+    than ``never`` [m]. Pairs of different robots are always kept (the query's culling makes
+    far pairs cheap).
     """
 
     def __init__(self, allowed: Mapping[tuple[tuple[int, int], tuple[int, int]], bool]) -> None:
@@ -164,8 +188,8 @@ class SelfCollisionMap:
 
     @classmethod
     def build(cls, robots: Sequence[CollisionRobot], points: Sequence[np.ndarray],
-              never: float, always: float, samples: int = 200, seed: int = 0
-              ) -> "SelfCollisionMap":
+              never: float, always: float, samples: int = 200, seed: int = 0,
+              chain_gap: int = 4) -> "SelfCollisionMap":
         """Map for ``robots`` with per-robot self points ``points[r]`` (L_r, S, 3) in link
         frames (see :class:`CollisionAvoidanceTask`)."""
         rng = np.random.default_rng(seed)
@@ -185,11 +209,10 @@ class SelfCollisionMap:
                     d = np.asarray(m.distance, float)
                     dmin[:, b] = np.minimum(dmin[:, b], d)
                     dmax[:, b] = np.maximum(dmax[:, b], np.where(np.isfinite(d), d, np.inf))
-            neighbours = _rdf_neighbours(rdf)
+            chain = _chain_distances(rdf)
             for a in range(L):
                 for b in range(L):
-                    ok = (a != b and (a, b) not in neighbours and (b, a) not in neighbours
-                          and dmin[a, b] < never and dmin[b, a] < never
+                    ok = (chain[a, b] >= chain_gap and dmin[a, b] < never and dmin[b, a] < never
                           and not (dmax[a, b] < always and dmax[b, a] < always))
                     allowed[(r, a), (r, b)] = ok
             for s, other in enumerate(robots):
@@ -224,6 +247,7 @@ class CollisionAvoidanceTask(_CachedTask):
       environment / self_collision: which obstacle sets to use.
       self_points: points per link sampled on its mesh (evenly, seeded) for the self cloud.
       self_map: a SelfCollisionMap (default: built here with ``SelfCollisionMap.build``).
+      chain_gap: links of one robot fewer joints apart than this are not checked.
     """
 
     kind = INEQUALITY
@@ -231,7 +255,8 @@ class CollisionAvoidanceTask(_CachedTask):
     def __init__(self, name: str, robots: Sequence[CollisionRobot],
                  gains: CollisionAvoidanceGains | None = None, environment: bool = True,
                  self_collision: bool = True, self_points: int = 48,
-                 self_map: SelfCollisionMap | None = None, seed: int = 0) -> None:
+                 self_map: SelfCollisionMap | None = None, seed: int = 0,
+                 chain_gap: int = 4) -> None:
         super().__init__(name)
         if not robots:
             raise ValueError(f"task '{name}': give at least one robot")
@@ -261,7 +286,8 @@ class CollisionAvoidanceTask(_CachedTask):
                 self._local.append(np.stack(pts))
             g = self.gains
             self.self_map = self_map or SelfCollisionMap.build(
-                self.robots, self._local, never=g.d_max_self, always=g.d_min_self, seed=seed)
+                self.robots, self._local, never=g.d_max_self, always=g.d_min_self, seed=seed,
+                chain_gap=chain_gap)
             self._masks = self._build_masks()
 
     def _build_masks(self) -> list[np.ndarray]:
