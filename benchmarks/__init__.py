@@ -16,6 +16,7 @@ BENCHMARKS: dict[str, str] = {
     "tp": "ura.benchmarks.tp",
     "tactile": "ura.benchmarks.tactile",
     "rdf": "ura.benchmarks.rdf",
+    "ca": "ura.benchmarks.ca",
 }
 
 

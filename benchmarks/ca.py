@@ -1,0 +1,177 @@
+"""``ura bench ca``: task-priority controller step time with collision avoidance (Sec. 4.4.5).
+
+One control step = read q, kinematics of the task frames, every task's evaluation (the CA
+task's RDF queries of the environment cloud and, for the dual arm, the self cloud) and the
+prioritised solve: ``TaskStack.solve(DrakeKinematics.state(q))``, the work the controller
+LeafSystem does every period, timed on the stacks of the shipped scenarios:
+
+* ``panda``: panda_hand_avoidance's stack (LA, CA, SA, EE) with 1 000, 5 000 and 20 000
+  environment points: 300 on a hand-sized cluster 15 cm from the end effector, the rest
+  spread over a 3 x 3 x 1.6 m box around the robot (the fraction within d_max of a link is
+  reported);
+* ``dual``: dual_panda_pick_place's composite stack (14 DoF, SCA intra- and inter-robot over
+  the self cloud, ECA against the table-top grid) at the configuration where the arms meet.
+
+Baseline (same run): the same step with the RDF's per-link minimum query replaced by Drake's
+``QueryObject.ComputeSignedDistanceToPoint`` with threshold d_max (which culls geometries by
+their bounding volumes) on the same points, over the RDF's repaired link meshes:
+baseline = step - (RDF query time) + (Drake query time). Target: the 5 000-point single-arm
+step within 2 ms on one core.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+TARGET_MS = 2.0
+
+
+def _median_ms(fn: Callable[[], Any], repeats: int) -> float:
+    fn()  # warm caches
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(times))
+
+
+def _controller(name: str) -> Any:
+    from ura.diagrams.scenario import load_scenario
+    from ura.diagrams.station import make_station
+    from ura.diagrams.task_priority import build_controller
+
+    scenario = load_scenario(name)
+    station = make_station(scenario)
+    return build_controller(0, scenario.task_priority[0], station), station
+
+
+def _stack(ctrl: Any) -> Any:
+    from ura.systems.tp import TaskStack
+
+    stack = TaskStack([lv for lv in ctrl.levels() if lv], ctrl.solver)
+    stack.bind(ctrl.kinematics.layouts, ctrl.kinematics.n_q, ctrl.kinematics.n_u)
+    return stack
+
+
+def _ca_task(ctrl: Any) -> Any:
+    from ura.diagrams.task_priority import _core
+
+    return next(_core(bt.task) for bt in ctrl.tasks if bt.spec.type == "collision_avoidance")
+
+
+def _cloud(rdf: Any, q: np.ndarray, p_ee: np.ndarray, n: int, rng: np.random.Generator
+           ) -> np.ndarray:
+    hand = p_ee + np.array([0.0, 0.0, 0.15]) + rng.normal(0.0, 0.03, (min(300, n), 3))
+    rest = rng.uniform([-1.5, -1.5, -0.1], [1.5, 1.5, 1.5], (max(n - 300, 0), 3))
+    return np.concatenate([hand, rest])
+
+
+def _drake_minima(baseline: Any, q: np.ndarray, points: np.ndarray, cutoff: float) -> None:
+    """What the CA task needs from Drake: per geometry the closest point within cutoff."""
+    baseline.plant.SetPositions(baseline.pctx, baseline.inst,
+                                np.concatenate([q, np.zeros(baseline.nv - len(q))]))
+    qo = baseline.sg.get_query_output_port().Eval(baseline.sgctx)
+    best: dict[Any, float] = {}
+    for x in points:
+        for r in qo.ComputeSignedDistanceToPoint(x, cutoff):
+            if r.distance < best.get(r.id_G, np.inf):
+                best[r.id_G] = r.distance
+
+
+def run(quick: bool = False) -> dict[str, Any]:
+    """Step times [ms] with CA, RDF vs Drake point queries, on one BLAS thread."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _run(quick)
+
+
+def _run(quick: bool) -> dict[str, Any]:
+    from ura.benchmarks.rdf import _DrakeBaseline  # the RDF meshes as Drake geometry
+
+    rng = np.random.default_rng(0)
+    repeats = 20 if quick else 100
+    out: dict[str, Any] = {"target_ms_5000": TARGET_MS, "panda": {}}
+
+    ctrl, _ = _controller("panda_hand_avoidance")
+    stack, kin, task = _stack(ctrl), ctrl.kinematics, _ca_task(ctrl)
+    q = ctrl.q0.copy()
+    rdf = task.robots[0].rdf
+    p_ee = kin.state(q, frames=["panda"]).frames["panda"].p_WF
+    baseline = _DrakeBaseline(rdf)
+    cutoff = task.gains.d_max
+    sizes = (1000, 5000) if quick else (1000, 5000, 20000)
+    for n in sizes:
+        cloud = _cloud(rdf, q, p_ee, n, rng)
+        task.set_environment(cloud)
+
+        def step() -> None:
+            state = kin.state(q, 0.0, ctrl.spec.period, stack.frames)
+            stack.solve(state, 0.0)
+
+        step_ms = _median_ms(step, repeats)
+        rdf_ms = _median_ms(lambda c=cloud: rdf.link_minima(q, c, cutoff), repeats)
+        drake_points = cloud[: min(n, 1000)]
+        drake_ms = _median_ms(lambda p=drake_points: _drake_minima(baseline, q, p, cutoff),
+                              1 if quick else 3) * n / len(drake_points)
+        near = float(np.mean(rdf.query(q, cloud).min_distance[0] < cutoff))
+        base_ms = step_ms - rdf_ms + drake_ms
+        out["panda"][str(n)] = {
+            "step_ms": step_ms, "rdf_query_ms": rdf_ms, "drake_query_ms": drake_ms,
+            "baseline_step_ms": base_ms, "speedup_vs_drake": base_ms / step_ms,
+            "fraction_within_d_max": near, "drake_points_measured": len(drake_points),
+        }
+    out["panda_5000_within_target"] = out["panda"]["5000"]["step_ms"] <= TARGET_MS
+
+    ctrl, _ = _controller("dual_panda_pick_place")
+    stack, kin, task = _stack(ctrl), ctrl.kinematics, _ca_task(ctrl)
+    # where the arms meet in the kinematic dry run (largest CA activation)
+    from ura.diagrams.collision_avoidance import plane_cloud
+    from ura.diagrams.scenario import load_scenario
+    from ura.diagrams.task_priority import dry_run
+
+    scenario = load_scenario("dual_panda_pick_place")
+    kinematic = dry_run(ctrl, scenario.duration, ctrl.spec.check_period)
+    k = int(np.argmax(kinematic.activations["ca"].max(axis=1)))
+    q = kinematic.q[k]
+
+    plane = plane_cloud(scenario.perception[0].plane)
+    task.set_environment(plane)
+
+    def dual_step() -> None:
+        state = kin.state(q, 0.0, ctrl.spec.period, stack.frames)
+        stack.solve(state, 0.0)
+
+    step_ms = _median_ms(dual_step, repeats)
+    qs = [q[:7], q[7:]]
+    self_w = task.self_cloud_W(qs)
+    rdf_ms = _median_ms(lambda: task.analyse(qs), repeats)
+    drake_ms = 0.0
+    both = _DrakeBaseline(task.robots[0].rdf)  # both arms are Pandas: one model, two poses
+    pts = np.concatenate([plane, self_w])
+    for r, robot in enumerate(task.robots):
+        X = robot.X_WB
+        local = (pts - X[:3, 3]) @ X[:3, :3]  # into the arm's base frame
+        drake_ms += _median_ms(
+            lambda p=local, qq=qs[r]: _drake_minima(both, qq, p, task.gains.d_max_self),
+            1 if quick else 3)
+    base_ms = step_ms - rdf_ms + drake_ms
+    out["dual"] = {"step_ms": step_ms, "rdf_query_ms": rdf_ms, "drake_query_ms": drake_ms,
+                   "baseline_step_ms": base_ms, "speedup_vs_drake": base_ms / step_ms,
+                   "environment_points": len(plane), "self_points": len(self_w),
+                   "time_s": float(kinematic.t[k])}
+    out["drake_shapes"] = baseline.shapes
+    out["blas_threads"] = 1
+    return out
+
+
+if __name__ == "__main__":  # pragma: no cover
+    import json
+    import sys
+
+    print(json.dumps(run(quick="--quick" in sys.argv), indent=2))
