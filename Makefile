@@ -4,7 +4,7 @@
 PYTHON ?= python3
 VENV ?= .venv
 OUT ?= out
-SCENARIO ?= panda_joint_trajectory
+SCENARIO ?= dual_panda_pick_place
 PYTEST_ARGS ?=
 BIN := $(VENV)/bin
 
