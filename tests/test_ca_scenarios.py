@@ -73,3 +73,30 @@ def test_dual_pick_place_full_run_completes() -> None:
     ca = m["collision_avoidance"]["tp0"]
     assert ca["completed"], ca
     assert ca["min_clearance_m"] > ca["d_safe_m"]
+
+
+def test_same_ca_diagram_on_hardware_ports_reacts_to_an_lcm_cloud() -> None:
+    """panda_hand_avoidance with hardware=True: an emulated Panda on LCM and the camera cloud
+    as lcmt_point_cloud messages; a cluster above the hand activates CA on the real ports."""
+    from pydrake.lcm import DrakeLcm
+
+    from ura.diagrams.run import wait_for_status
+    from ura.systems.hardware.emulators import PandaLcmEmulator
+    from ura.systems.perception.lcm_cloud import encode_point_cloud
+
+    scenario = dc.replace(load_scenario("panda_hand_avoidance"), duration=0.6)
+    lcm = DrakeLcm("memq://")
+    emulator = PandaLcmEmulator(lcm, q0=scenario.robots[0].q0, time_constant=0.01)
+    app = build_application(scenario, hardware=True, lcm=lcm)
+    emulator.publish_status()
+    wait_for_status(app)
+    cluster = np.array([0.465, 0.0, 0.75]) + np.random.default_rng(0).normal(0, 0.02, (300, 3))
+    lcm.Publish(scenario.cameras[0].lcm_channel, encode_point_cloud(cluster).encode())
+    sim = Simulator(app.diagram)
+    sim.Initialize()
+    sim.AdvanceTo(scenario.duration)
+    data = collect_logs(app, sim.get_context())
+    assert data["ca.activation"].max() > 0.5
+    assert emulator.num_commands > 100  # the controller kept commanding the (emulated) arm
+    kept = data["ca.cloud_report"][-1]
+    assert kept[-1] > 200  # the cluster survived the pipeline (robot-free, dense)
