@@ -1214,7 +1214,7 @@ def _panels(ctrl: BuiltController, data: Logs) -> list[list[Callable[[Any], None
                                                                               g.d_max_self)]
                 for k in shown or range(d.shape[1]):
                     ax.plot(t[1:], d[:, k], color=_COLORS[k % 10], lw=1.1,
-                            label=task.row_labels[k].split("::")[-1])
+                            label=_ca_row_name(task, k))
                 ax.axhspan(g.d_min, g.d_max, color="tab:orange", alpha=0.15,
                            label="ECA band")
                 ax.axhline(g.d_safe, color="tab:red", lw=1, ls="--", label="d_safe")
@@ -1253,11 +1253,10 @@ def _panels(ctrl: BuiltController, data: Logs) -> list[list[Callable[[Any], None
                                 label=f"LA {bt.task.name} (all joints)")
                         c += 1
                 elif bt.spec.type == "collision_avoidance":
-                    labels = _core(bt.task).row_labels
                     shown = [k for k in range(act.shape[1]) if act[:, k].max() > 0.0]
                     for k in shown:
                         ax.plot(t[1:], act[:, k], color=_COLORS[c % 10], lw=1.2,
-                                label=f"CA {bt.task.name}: {labels[k].split('::')[-1]}")
+                                label=f"CA {bt.task.name}: {_ca_row_name(_core(bt.task), k)}")
                         c += 1
                     if not shown:
                         ax.plot(t[1:], act.max(axis=1), color=_COLORS[c % 10], lw=1.2,
@@ -1284,6 +1283,12 @@ def _panels(ctrl: BuiltController, data: Logs) -> list[list[Callable[[Any], None
             _style(ax, "task activations (diagonal of A)", "activation [-]")
         add(activations, new_group=True)
     return panels
+
+
+def _ca_row_name(task: Any, k: int) -> str:
+    """"link" for a one-robot CA task, "robot:link" for a composite one."""
+    robot, _, link = task.row_labels[k].partition("::")
+    return link if len(task.robots) == 1 else f"{robot}:{link}"
 
 
 def _row_names(ctrl: BuiltController, bt: BuiltTask) -> list[str]:
