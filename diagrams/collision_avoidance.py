@@ -297,6 +297,34 @@ class CollisionAvoidanceVisualizer(LeafSystem):
 
 
 # ============================================================================ metrics
+def inter_robot_distance(task: CollisionAvoidanceTask, data: Mapping[str, np.ndarray],
+                         samples: int = 200, cutoff: float = 0.25) -> dict[str, Any]:
+    """Smallest RDF distance between different robots of a composite task over the logged
+    run (``samples`` evenly spaced log instants): each robot's self-cloud points against
+    every other robot's links, independently of what the controller saw; inf if they never
+    came within ``cutoff`` [m]."""
+    t = np.asarray(data["time"])
+    keys = [f"{r.name}.position_measured" for r in task.robots]
+    if t.size == 0 or any(k not in data for k in keys):
+        return {}
+    idx = np.unique(np.linspace(0, t.size - 1, min(samples, t.size)).astype(int))
+    counts = [p.shape[0] * p.shape[1] for p in task._local]
+    owner = np.repeat(np.arange(len(task.robots)), counts)
+    best, when = np.inf, 0.0
+    for k in idx:
+        qs = [np.asarray(data[key][k], float) for key in keys]
+        cloud = task.self_cloud_W(qs)
+        for r, robot in enumerate(task.robots):
+            other = cloud[owner != r]
+            X = robot.X_WB
+            d = robot.rdf.link_minima(qs[r], (other - X[:3, 3]) @ X[:3, :3],
+                                      cutoff=cutoff).distance.min()
+            if d < best:
+                best, when = float(d), float(t[k])
+    return {"min_inter_robot_distance_m": best, "min_inter_robot_time_s": when}
+
+
+
 def ca_metrics(task: CollisionAvoidanceTask, data: Mapping[str, np.ndarray],
                step_times_s: Sequence[float]) -> dict[str, Any]:
     """Clearance and activation statistics of a CA task from the logs (its ``error`` output
@@ -314,6 +342,8 @@ def ca_metrics(task: CollisionAvoidanceTask, data: Mapping[str, np.ndarray],
         out["max_ca_activation"] = float(act.max())
         out["max_activation_per_link"] = {label: float(act[:, i].max())
                                           for i, label in enumerate(task.row_labels)}
+    if len(task.robots) > 1 and task.self_collision:
+        out.update(inter_robot_distance(task, data))
     report = data.get(f"{task.name}.cloud_report")
     if report is not None and len(report) > 1:
         from ura.systems.perception.systems import CloudPipeline

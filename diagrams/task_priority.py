@@ -990,6 +990,9 @@ def _collision_summary(ctrl: BuiltController, data: Logs, per_task: dict[str, An
         "d_safe_m": min(min(x["d_safe_m"], x["d_safe_self_m"]) for x in m),
         "max_ca_activation": max(x.get("max_ca_activation", 0.0) for x in m),
     }
+    inter = [x["min_inter_robot_distance_m"] for x in m if "min_inter_robot_distance_m" in x]
+    if inter:
+        out["min_inter_robot_distance_m"] = min(inter)
     finals, reached = [], {}
     for bt in ctrl.tasks:
         if bt.spec.type == "end_effector":

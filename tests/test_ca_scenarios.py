@@ -73,6 +73,7 @@ def test_dual_pick_place_full_run_completes() -> None:
     ca = m["collision_avoidance"]["tp0"]
     assert ca["completed"], ca
     assert ca["min_clearance_m"] > ca["d_safe_m"]
+    assert ca["min_inter_robot_distance_m"] > ca["d_safe_m"]
 
 
 def test_same_ca_diagram_on_hardware_ports_reacts_to_an_lcm_cloud() -> None:
