@@ -24,6 +24,8 @@ APPLICATIONS: dict[str, str] = {
     "task_priority": "ura.diagrams.task_priority:build_task_priority_diagram",
     "tactile_calibration": "ura.diagrams.tactile:build_tactile_calibration_diagram",
     "connector_pull": "ura.diagrams.tactile:build_connector_pull_diagram",
+    "cable_alignment": "ura.diagrams.tactile_alignment:build_cable_alignment_diagram",
+    "grasp_and_lift": "ura.diagrams.tactile_grasp:build_grasp_and_lift_diagram",
 }
 
 

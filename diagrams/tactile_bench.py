@@ -141,9 +141,13 @@ def build_bench(
     q_fingers0: list[float] | None = None,
     supports: list[tuple[int, float]] | None = None,
     pre_finalize: object | None = None,
+    sensor_rate_hz: float = 500.0,
 ) -> BenchStation:
     """Plant + cells + sensing. ``object_sdfs[k]``: [(model name, SDF text, X_WO or None for
-    a free body placed later)], X_WO given: welded to the world there."""
+    a free body placed later)], X_WO given: welded to the world there. ``sensor_rate_hz``
+    [Hz] (<= 500): frame rate of the simulated taxel boards (the board's 500 Hz by default;
+    the gripper-loop applications sample at their 100 Hz controller rate, which is ~5x cheaper
+    in simulation)."""
     if scenario.time_step <= 0:
         raise ScenarioError("time_step must be > 0")
     config = MultibodyPlantConfig(
@@ -208,7 +212,7 @@ def build_bench(
     if pre_finalize is not None:
         pre_finalize(plant, [c[4] for c in cells_raw])  # type: ignore[operator]
     plant.Finalize()
-    period = 1.0 / 500.0
+    period = 1.0 / float(sensor_rate_hz)
     cells: list[BenchCell] = []
     params = TaxelArrayParams(variant=variant, seed=seed, noise_std=noise_std)
     if k_shear is None:

@@ -185,3 +185,34 @@ class TactileEstimator(LeafSystem):
             "angle": float(f.angle[0]), "offset": float(f.offset[0]), "F_hertz": F_h, "a": a,
             "contact": 1.0 if contact else 0.0, "tof": tof,
         })
+
+
+class TactileFrameMonitor(LeafSystem):
+    """Latches a fault code when a taxel frame is bad (NaN / inf / outside 0..4095 counts).
+
+    Input: ``tactile_counts`` (N,) (the TactileSensor / serial frame layout; only the first
+    ``n_taxels`` channels are checked, a ToF channel may be anything). Output: ``fault`` (1,):
+    0 while every frame was good, ``code`` from the first bad frame on (latched in discrete
+    state, checked every ``period`` [s]); wire it to the gripper's fault input
+    (``ura.systems.hardware.hande_sim.HandESimGripper``) so a broken sensor opens the gripper
+    to its safe state instead of letting a controller guess.
+    """
+
+    def __init__(self, n_channels: int, n_taxels: int | None = None, period: float = 0.002,
+                 code: float = 1.0, full_scale: float = 4095.0) -> None:
+        super().__init__()
+        self._n = int(n_taxels if n_taxels is not None else n_channels)
+        self._fs, self._code = float(full_scale), float(code)
+        self._u = self.DeclareVectorInputPort("tactile_counts", int(n_channels))
+        self._x = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(float(period), 0.0, self._check)
+        self.DeclareVectorOutputPort("fault", 1, lambda c, o: o.SetFromVector(
+            c.get_discrete_state(self._x).value()), prerequisites_of_calc={self.xd_ticket()})
+
+    def _check(self, context: Context, state: DiscreteValues) -> None:
+        x = context.get_discrete_state(self._x).value()
+        if x[0] > 0:
+            return
+        v = np.asarray(self._u.Eval(context), float)[: self._n]
+        if not np.all(np.isfinite(v)) or np.any(v < 0) or np.any(v > self._fs):
+            state.set_value(self._x, [self._code])

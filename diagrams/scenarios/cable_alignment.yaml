@@ -1,0 +1,29 @@
+# Thesis Sec. 1.4.3-1.4.4 (Fig. 1.25, 1.29-1.31): per trial a fixed cable at a seeded initial
+# misalignment (angle about the pad normal, lateral offset); probe + closed-form Hertz fit +
+# sixth-order regressor, close with feedforward + P pressure feedback to the trial's target
+# force, then rotate about the pad normal / translate along the pad until the tactile map is
+# symmetric (|angle| <= 2 deg, |offset| <= 0.5 mm; thesis: within five corrective steps).
+# 4 trials by default (R = 2, 3 mm x 2); more: raise alignment_trials (and duration if a
+# trial needs more than ~4 steps).
+name: cable_alignment
+application: cable_alignment
+description: Tactile cable alignment with the feedforward + P pressure loop (Sec. 1.4.4, Fig. 1.31)
+duration: 3.0
+time_step: 0.001
+log_period: 0.01
+camera:
+  position: [0.25, -0.3, 0.45]
+  target: [0.0, 0.3, 0.3]
+models:
+  - model: hande_tactile_5x5
+tactile:
+  - seed: 0
+    max_indentation: 0.0005
+    alignment_radii_mm: [2.0, 3.0]
+    alignment_trials: 2
+    target_forces_N: [1.0, 2.0]
+    max_angle_deg: 15.0
+    max_offset_mm: 2.0
+    angle_tol_deg: 2.0
+    offset_tol_mm: 0.5
+    max_steps: 5
