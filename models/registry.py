@@ -403,7 +403,7 @@ def _entries() -> list[ModelInfo]:
             "scripted moving obstacle for depth-camera collision avoidance (thesis Sec. 4.5)",
             ura,
             "obstacle",
-            {"hand_obstacle": "hand_obstacle"},
+            {},
             None,
             _UraFile("obstacles/hand_obstacle.urdf"),
         ),
