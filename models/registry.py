@@ -25,7 +25,7 @@ if TYPE_CHECKING:  # pydrake is imported lazily so that listing models stays che
     from pydrake.multibody.tree import Frame, ModelInstanceIndex
 
 MODELS_DIR = Path(__file__).resolve().parent
-KINDS = ("arm", "gripper", "base", "mobile_manipulator", "cell", "obstacle")
+KINDS = ("arm", "gripper", "base", "mobile_manipulator", "cell", "obstacle", "object")
 _PI = math.pi
 
 
@@ -434,9 +434,9 @@ def _entries() -> list[ModelInfo]:
         ("al_tube", "aluminium tube R = 2.75 mm, 0.5 mm wall, lumped mass of 0.325 m"),
         ("connector_fixture", "socket + latched cable plug on a prismatic latch joint"),
     ):
+        kind = "cell" if name == "connector_fixture" else "object"  # self-welded / free
         models.append(ModelInfo(name, desc, "tactile grasping experiments (thesis Table 1.3, "
-                                "Sec. 1.2.5); kind cell: free or self-welded, not drivable",
-                                ura, "cell", {}, None,
+                                "Sec. 1.2.5); not drivable", ura, kind, {}, None,
                                 _UraFile(f"tactile/{name}.sdf")))
     # --- end tactile models ---
     # --- climber models ---
@@ -551,6 +551,8 @@ def add_model(
                 plant.GetJointByName(joint_name, instance).set_default_positions([q])
         else:
             child = plant.get_body(plant.GetBodyIndices(instance)[0]).body_frame()
+        if info.kind == "object":  # a free body: the caller sets its pose
+            return {plant.GetModelInstanceName(i): i for i in instances}
         plant.WeldFrames(
             parent_frame if parent_frame is not None else plant.world_frame(),
             child,

@@ -95,10 +95,10 @@ def test_registry_lists_required_models() -> None:
     }
     assert required <= set(ALL_MODELS)
     for m in um.list_models():
-        assert m.kind in ("arm", "gripper", "base", "mobile_manipulator", "cell")
+        assert m.kind in um.registry.KINDS
         assert m.source in ("example-robot-data", "ura")
         assert m.description and m.used_for
-        assert (m.robot is None) == (m.kind == "cell")
+        assert (m.robot is None) == (m.kind in ("cell", "obstacle", "object"))
         for model_name in m.instances.values():
             assert um.robot_info(model_name) is not None
     assert um.get_model("dual_panda_cell").instances == {
@@ -150,7 +150,10 @@ def test_model_loads_and_robot_info_matches(name: str) -> None:
     ctx = diagram.CreateDefaultContext()
     plant.CreateDefaultContext()
     assert set(info.instances) <= set(instances)
-    assert not plant.GetFloatingBaseBodies(), "every model must be welded in place"
+    if info.kind == "object":  # free rigid objects (cables, tubes): the caller places them
+        assert plant.GetFloatingBaseBodies()
+    else:
+        assert not plant.GetFloatingBaseBodies(), "every model must be welded in place"
     for inst_name, model_name in info.instances.items():
         robot = um.robot_info(model_name)
         inst = instances[inst_name]
