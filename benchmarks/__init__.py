@@ -17,6 +17,7 @@ BENCHMARKS: dict[str, str] = {
     "tactile": "ura.benchmarks.tactile",
     "rdf": "ura.benchmarks.rdf",
     "ca": "ura.benchmarks.ca",
+    "climber": "ura.benchmarks.climber",
 }
 
 

@@ -26,6 +26,7 @@ APPLICATIONS: dict[str, str] = {
     "connector_pull": "ura.diagrams.tactile:build_connector_pull_diagram",
     "cable_alignment": "ura.diagrams.tactile_alignment:build_cable_alignment_diagram",
     "grasp_and_lift": "ura.diagrams.tactile_grasp:build_grasp_and_lift_diagram",
+    "climber": "ura.diagrams.climber:build_climber_diagram",
 }
 
 

@@ -2,6 +2,7 @@
 
     ura sim [SCENARIO] [--meshcat] [--html FILE] [--log FILE.npz] [--plot FILE.png] [--json]
     ura hw  [SCENARIO] --lcm-url URL [...same outputs...]
+    ura hw  climber_two_levels --serial-ports P1..P5 --sensors M:F | --emulate-boards
     ura models list [--json]
     ura scenarios list [--json]
     ura bench NAME [--json]
@@ -57,6 +58,19 @@ def build_parser() -> argparse.ArgumentParser:
     _add_run_arguments(hw)
     hw.add_argument("--lcm-url", default=DEFAULT_LCM_URL,
                     help=f"LCM URL of the robots' drivers (default: {DEFAULT_LCM_URL})")
+    climber = hw.add_argument_group("climber (application climber: five Marlin boards)")
+    climber.add_argument("--serial-ports", nargs=5,
+                         metavar=("FRAME", "LEG1", "LEG2", "LEG3", "LEG4"),
+                         help="the boards' serial ports, in this order")
+    climber.add_argument("--sensors", metavar="MODULE:FUNCTION",
+                         help="factory(scenario) of the current-proxy/IMU provider of the real "
+                              "machine (current_mA(leg, x_m, candidate, level), accel())")
+    climber.add_argument("--emulate-boards", action="store_true",
+                         help="start five emulated Marlin boards on ptys (and their emulated "
+                              "sensors) in this process and drive them over the ptys")
+    climber.add_argument("--emulator-rate", type=float, default=1.0,
+                         help="emulated boards: time runs this many times faster")
+    climber.add_argument("--resume", type=Path, help="continue from a saved climber_state.json")
 
     models_p = sub.add_parser("models", help="the model registry")
     models_sub = models_p.add_subparsers(dest="models_command", required=True)
@@ -101,6 +115,8 @@ def _run(args: argparse.Namespace, hardware: bool) -> int:
     from .scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
+    if hardware and scenario.application == "climber":
+        return _climber_hw(args, scenario)
     outputs = RunOutputs(html=args.html, log=args.log, plot=args.plot)
     if args.out is not None:
         outputs.html = outputs.html or args.out / f"{scenario.name}.html"
@@ -135,6 +151,44 @@ def _run(args: argparse.Namespace, hardware: bool) -> int:
         except KeyboardInterrupt:
             pass
     return 0
+
+
+def _climber_hw(args: argparse.Namespace, scenario: Any) -> int:
+    """``ura hw <climber scenario>``: the sequencer's G-code on five Marlin boards."""
+    import importlib
+
+    from .climber import emulated_climber_rig, run_climber_hardware
+    from .scenario import ScenarioError
+
+    emulators = {}
+    if args.emulate_boards:
+        emulators, sensors = emulated_climber_rig(scenario, args.emulator_rate)
+        ports = [emulators[n].port for n in ("frame", "leg1", "leg2", "leg3", "leg4")]
+        print("emulated boards: " + ", ".join(f"{n}={e.port}" for n, e in emulators.items()),
+              file=sys.stderr)
+    else:
+        if not args.serial_ports or not args.sensors:
+            raise ScenarioError("ura hw (climber): give --serial-ports FRAME LEG1 LEG2 LEG3 LEG4 "
+                                "and --sensors MODULE:FUNCTION (the machine's current/IMU "
+                                "readout), or --emulate-boards")
+        module, _, function = args.sensors.partition(":")
+        try:
+            factory = getattr(importlib.import_module(module), function)
+        except (ImportError, AttributeError) as exc:
+            raise ScenarioError(f"--sensors {args.sensors!r}: {exc}") from None
+        ports, sensors = list(args.serial_ports), factory(scenario)
+    try:
+        summary = run_climber_hardware(scenario, ports, args.out, sensors=sensors,
+                                       resume_from=args.resume)
+    finally:
+        for e in emulators.values():
+            e.close()
+    if args.json:
+        _print_json(summary)
+    else:
+        for key in ("done", "levels_climbed", "success_rate", "fault", "final_tilt_deg"):
+            print(f"  {key}: {summary.get(key)}", file=sys.stderr)
+    return 0 if summary.get("fault") is None else 1
 
 
 def _print_summary(summary: dict[str, Any]) -> None:

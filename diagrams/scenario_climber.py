@@ -10,7 +10,46 @@ import dataclasses as dc
 
 @dc.dataclass
 class ClimberSpec:
-    """One climbing run of the CM3DP robot on a generated WAAM structure."""
+    """One climbing run of the CM3DP robot on a generated WAAM structure.
+
+    Lengths in metres, angles in degrees (as named), times in seconds.
+    """
 
     # Seed of the generated structure (per-hole deviations, Tables 2.1-2.2).
     structure_seed: int = 0
+    # Anchor levels to climb through (the robot is put on the first one).
+    n_levels: int = 2
+    # Seed of the searches and of the sensor noise.
+    seed: int = 0
+    # Robot placement error when it is put on the structure: frame x, y, z [m], yaw [deg].
+    placement: list[float] = dc.field(default_factory=lambda: [0.0004, -0.0003, 0.001, 0.1])
+    # Initial frame tilt (theta: +x side high, psi: +y side high) [deg].
+    initial_tilt_deg: list[float] = dc.field(default_factory=lambda: [0.5, -0.35])
+    # Sequencer (host) period: current sampling, board polling [s].
+    sequencer_period: float = 0.02
+    # Insertion feed (Sec. 2.7.1: ~2 mm/s) and travel feed of the leg axes [m/s].
+    insert_feed: float = 0.002
+    move_feed: float = 0.01
+    # Insertion attempts per leg and level before "hole not found".
+    max_attempts: int = 25
+    # Levelling: tilt accepted [deg], corrections before "tilt cannot be corrected".
+    level_tolerance_deg: float = 0.1
+    level_max_iterations: int = 10
+    # Wait after each levelling move before the IMU is read [s].
+    level_settle_s: float = 0.0
+    # Current-proxy noise [mA] and IMU noise [m/s^2] (deterministic pseudo-noise).
+    current_noise_mA: float = 0.5
+    imu_noise: float = 0.002
+    # Anchor (locked plug) stiffness along the insertion axis and vertically [N/m], and the
+    # weak radial stiffness that fixes the frame's yaw [N/m].
+    anchor_stiffness: float = 2.0e5
+    anchor_vertical_stiffness: float = 1.0e5
+    anchor_radial_stiffness: float = 2.0e3
+    # Rotational stiffness of a locked plug about each world axis [N m/rad].
+    anchor_rotational_stiffness: float = 20.0
+    # Clamp procedure L<n> duration [s].
+    clamp_duration: float = 1.5
+    # Hardware (`ura hw climber`): serial ports frame, leg1..leg4 (empty: pass them on the
+    # command line) and the ok timeout of each Marlin link [s].
+    serial_ports: list[str] = dc.field(default_factory=list)
+    ack_timeout_s: float = 5.0

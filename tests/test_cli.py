@@ -113,3 +113,24 @@ def test_rdf_train_unknown_robot_is_a_clear_error() -> None:
     proc = ura("rdf", "train", "--robot", "no_such_robot", check=False)
     assert proc.returncode == 2, proc.stderr
     assert "no_such_robot" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_hw_climber_without_ports_or_sensors_is_a_clear_error() -> None:
+    from ura.diagrams.cli import main
+
+    assert main(["hw", "climber_two_levels"]) == 2
+
+
+@pytest.mark.slow
+def test_hw_climber_on_emulated_boards_climbs_two_levels(tmp_path) -> None:
+    import json
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-m", "ura.diagrams.cli", "hw", "climber_two_levels",
+                          "--emulate-boards", "--emulator-rate", "40", "--out", str(tmp_path),
+                          "--json"], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    summary = json.loads(out.stdout)
+    assert summary["done"] and summary["levels_climbed"] == 2
+    assert (tmp_path / "climber_state.json").is_file()

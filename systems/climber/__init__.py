@@ -14,7 +14,12 @@ Pure math (numpy / scipy / scikit-optimize / trimesh, no Drake):
 * ``simulation``: closed-loop climbs of the pure models over seeded structures.
 * ``printing``: square-path G-code, corner-aware speed schedule, bead model (Sec. 2.7.3).
 * ``plots``: matplotlib figures; ``demo``: ``python -m ura.systems.climber.demo``.
+* ``model``: the SDF of the CM3DP (14 prismatic joints), ``models/climber/cm3dp.sdf``.
+* ``boards``: the five Marlin boards in-process (G-code -> set-points vs time).
+* ``host``: the host loop on five serial boards; ``rig``: the emulated rig behind them.
 
-Drake: ``systems`` (the sequencer as a LeafSystem). The serial link to the five Marlin boards
+Drake: ``systems`` (the sequencer as a LeafSystem), ``plant_systems`` (boards, anchors and
+sensors between the sequencer and the MultibodyPlant; wired in ``ura.diagrams.climber``).
+The serial link to the five Marlin boards
 is :mod:`ura.systems.hardware.marlin` (emulated board: :mod:`ura.systems.hardware.marlin_emulator`).
 """

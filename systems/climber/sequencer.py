@@ -87,6 +87,13 @@ class ClimbConfig:
             default structure.
         search: SearchConfig of every leg's AnchorSearch.
         seed: base seed of the searches.
+        level_xy: (4, 2) [m] points of F where legs 1..4 carry the frame, the lever arms of
+            Eq. 2.6; None: the leg mounts at the frame corners (the thesis's +-l/2). A robot
+            whose plugs anchor away from the corners (the MultibodyPlant model: the plugs
+            meet the column's faces near the frame centre) levels with its anchor points.
+        warm_start: start each level's search from the previous level's posterior (Sec.
+            2.6, "the learned model is reused across subsequent layers"); False: every
+            search starts cold (the no-reuse baseline of ``ura bench climber``).
     """
 
     n_levels: int = 2
@@ -106,6 +113,8 @@ class ClimbConfig:
     layer_shift: tuple[float, float] | None = None
     search: SearchConfig = field(default_factory=SearchConfig)
     seed: int = 0
+    level_xy: tuple[tuple[float, float], ...] | None = None
+    warm_start: bool = True
 
     def __post_init__(self) -> None:
         if sorted(self.leg_order) != [1, 2, 3, 4]:
@@ -215,8 +224,8 @@ class ClimbSequencer:
             seed = cfg.seed * 100 + level * 10 + leg
             stored = self.state.searches.get(key)
             parent = f"{level - 1}:{leg}"
-            if level > 0 and parent in self.state.searches and (stored is None
-                                                                 or stored.get("warm")):
+            if cfg.warm_start and level > 0 and parent in self.state.searches and (
+                    stored is None or stored.get("warm")):
                 s = self.search(level - 1, leg).warm_started(self._shift, seed=seed)
             else:
                 s = AnchorSearch(cfg.search, seed=seed)
@@ -294,7 +303,8 @@ class ClimbSequencer:
             return self._fault("tilt", "frame", f"tilt theta={math.degrees(th):.3f} deg, "
                                f"psi={math.degrees(ps):.3f} deg after "
                                f"{st.level_iterations} corrections")
-        corr = leg_corrections(np.asarray(accel, float), self.model.leg_xy(), cfg.level_mode)
+        xy = self.model.leg_xy() if cfg.level_xy is None else np.asarray(cfg.level_xy, float)
+        corr = leg_corrections(np.asarray(accel, float), xy, cfg.level_mode)
         if np.max(np.abs(corr)) > cfg.max_level_correction:
             return self._fault("tilt", "frame", f"tilt theta={math.degrees(th):.3f} deg, "
                                f"psi={math.degrees(ps):.3f} deg needs a "

@@ -11,12 +11,22 @@ Input ports:
   board_faults: abstract ``list[tuple[str, str]]`` of (board, message) seen by the
     transports since the last tick; a message "timeout" is a board that stopped answering,
     anything else an ``Error:``. Optional (unconnected: no faults).
+  boards_busy: (1,) > 0.5 while any board still runs a move (the host's ``M400``). Optional:
+    connected, a motion phase ends when the boards are idle (after ``move_ticks`` ticks) and
+    an insertion that ends without an over-threshold sample counts as inserted when its move
+    is done; unconnected, the fixed tick counts below apply.
+  depth_m: (1,) or (4,) plug depth past the wall face [m] (optional; told to the search).
+
+With ``per_leg=True`` ``current_mA`` and ``depth_m`` have one entry per leg (legs 1..4) and
+the active leg's entry is used.
 
 Output ports:
   gcode: abstract ``list[tuple[str, str]]``, the (board, line) pairs emitted by the last
     update (empty when nothing was emitted).
   phase: abstract ``str``, the sequencer phase ("align", "insert", "fault", "done", ...).
   state_json: abstract ``str``, the sequencer state (for logging and resuming).
+  status: (7,) [phase index in :data:`PHASES`, level, active leg (0: none), attempts of the
+    active search, fault (0/1), done (0/1), frame level] for vector loggers.
 
 Per tick (``period`` [s], first at t = 0): before start, emit the setup lines; while the
 sequencer waits for motion, count ``move_ticks`` ticks (the time the boards are given) then
@@ -36,7 +46,10 @@ from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import Context, LeafSystem, State
 
 from .robot import ClimberModel
-from .sequencer import ClimbConfig, ClimbSequencer
+from .sequencer import MOTION_PHASES, ClimbConfig, ClimbSequencer
+
+#: Phase names, indexed by ``status[0]``.
+PHASES = ("idle", *MOTION_PHASES, "insert", "level_measure", "fault", "done")
 
 
 @dataclass
@@ -55,6 +68,10 @@ class SequencerMemory:
     ticks: int = 0
     peak: float = -math.inf
 
+    def __deepcopy__(self, memo) -> SequencerMemory:
+        # replaced on every update, never mutated: Drake's context clones may share it
+        return self
+
 
 class ClimberSequencer(LeafSystem):
     """Climbing sequencer (Sec. 2.7.1-2.7.2) with current-proxy and IMU inputs.
@@ -66,11 +83,14 @@ class ClimberSequencer(LeafSystem):
         insert_ticks: ticks of an insertion without an over-threshold sample that count as
             a complete insertion (stroke / feed / period).
         threshold_mA: [mA] stop threshold of the current proxy.
+        per_leg: ``current_mA`` / ``depth_m`` carry one entry per leg (see above).
+        settle_ticks: ticks to wait before each IMU read while levelling (the frame settles).
     """
 
     def __init__(self, config: ClimbConfig | None = None, model: ClimberModel | None = None,
                  period: float = 0.1, move_ticks: int = 2, insert_ticks: int | None = None,
-                 threshold_mA: float = 150.0) -> None:
+                 threshold_mA: float = 150.0, per_leg: bool = False,
+                 settle_ticks: int = 0) -> None:
         super().__init__()
         self.config = config or ClimbConfig()
         self.model = model or ClimberModel()
@@ -81,9 +101,14 @@ class ClimberSequencer(LeafSystem):
         stroke_s = self.config.x_inserted / self.config.insert_feed
         self.insert_ticks = int(insert_ticks or math.ceil(stroke_s / self.period))
         self.threshold_mA = float(threshold_mA)
+        self.settle_ticks = int(settle_ticks)
         self._cache: tuple[str, ClimbSequencer] | None = None
 
-        self._current = self.DeclareVectorInputPort("current_mA", 1)
+        self.per_leg = bool(per_leg)
+        n_in = 4 if self.per_leg else 1
+        self._current = self.DeclareVectorInputPort("current_mA", n_in)
+        self._busy = self.DeclareVectorInputPort("boards_busy", 1)
+        self._depth = self.DeclareVectorInputPort("depth_m", n_in)
         self._accel = self.DeclareVectorInputPort("accel_B", 3)
         self._faults = self.DeclareAbstractInputPort(
             "board_faults", AbstractValue.Make([("", "")]))
@@ -96,6 +121,9 @@ class ClimberSequencer(LeafSystem):
             prerequisites_of_calc={self.abstract_state_ticket(self._mem)})
         self.DeclareAbstractOutputPort(
             "state_json", lambda: AbstractValue.Make(""), self._calc_json,
+            prerequisites_of_calc={self.abstract_state_ticket(self._mem)})
+        self.DeclareVectorOutputPort(
+            "status", 7, self._calc_status,
             prerequisites_of_calc={self.abstract_state_ticket(self._mem)})
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._update)
 
@@ -116,8 +144,10 @@ class ClimberSequencer(LeafSystem):
         self._cache = (text, seq)
         return seq
 
-    def _store(self, state: State, seq: ClimbSequencer, lines, ticks: int, peak: float) -> None:
-        text = seq.to_json()
+    def _store(self, state: State, seq: ClimbSequencer, lines, ticks: int, peak: float,
+               text: str | None = None) -> None:
+        if text is None:
+            text = seq.to_json()
         self._cache = (text, seq)
         state.get_mutable_abstract_state(int(self._mem)).set_value(
             SequencerMemory(text, list(lines), ticks, peak))
@@ -144,6 +174,9 @@ class ClimberSequencer(LeafSystem):
             faults = [f for f in self._faults.Eval(context) if f and f[0]]
         ticks, peak = mem.ticks + 1, mem.peak
         lines: list[tuple[str, str]] = []
+        busy = self._busy.HasValue(context) and float(self._busy.Eval(context)[0]) > 0.5
+        use_busy = self._busy.HasValue(context)
+        called = True
         if seq.phase == "idle":
             lines, ticks = seq.start(), 0
         elif faults and seq.phase not in ("fault", "done"):
@@ -152,19 +185,42 @@ class ClimberSequencer(LeafSystem):
                      else seq.on_board_error(board, message))
             ticks = 0
         elif seq.waiting_for == "done":
-            if ticks >= self.move_ticks:
+            if ticks >= self.move_ticks and not busy:
                 lines, ticks = seq.on_done(), 0
+            else:
+                called = False
         elif seq.waiting_for == "insertion":
-            i = float(self._current.Eval(context)[0])
+            i = self._leg_value(context, self._current, seq)
+            depth = (self._leg_value(context, self._depth, seq)
+                     if self._depth.HasValue(context) else None)
             peak = max(peak, i) if math.isfinite(i) else i
+            finished = (ticks >= self.move_ticks and not busy) if use_busy else (
+                ticks >= self.insert_ticks)
+            called = False
             if not math.isfinite(i) or i > self.threshold_mA:
                 lines, ticks, peak = seq.on_insertion(i if not math.isfinite(i) else peak,
-                                                      False), 0, -math.inf
-            elif ticks >= self.insert_ticks:
-                lines, ticks, peak = seq.on_insertion(peak, True), 0, -math.inf
+                                                      False, depth), 0, -math.inf
+                called = True
+            elif finished:
+                lines, ticks, peak = seq.on_insertion(peak, True, depth), 0, -math.inf
+                called = True
         elif seq.waiting_for == "imu":
-            lines, ticks = seq.on_imu(np.asarray(self._accel.Eval(context), float)), 0
-        self._store(state, seq, lines, ticks, peak)
+            if ticks >= self.settle_ticks:  # let the frame settle before reading the IMU
+                lines, ticks = seq.on_imu(np.asarray(self._accel.Eval(context), float)), 0
+            else:
+                called = False
+        else:
+            called = False
+        # nothing happened: the sequencer is unchanged, keep its JSON (it is re-encoded only
+        # after an event, which keeps a 20-50 Hz tick cheap)
+        self._store(state, seq, lines, ticks, peak, None if called else mem.json or None)
+
+    def _leg_value(self, context: Context, port, seq: ClimbSequencer) -> float:
+        v = port.Eval(context)
+        if not self.per_leg:
+            return float(v[0])
+        leg = seq.active_leg
+        return float(v[leg - 1]) if leg is not None else float("nan")
 
     def _calc_gcode(self, context: Context, output: AbstractValue) -> None:
         output.set_value(list(self._memory(context).lines))
@@ -175,3 +231,17 @@ class ClimberSequencer(LeafSystem):
 
     def _calc_json(self, context: Context, output: AbstractValue) -> None:
         output.set_value(self._memory(context).json)
+
+    def _calc_status(self, context: Context, output) -> None:
+        text = self._memory(context).json
+        if not text:
+            output.SetFromVector(np.zeros(7))
+            return
+        seq = self._load(text)
+        st = seq.state
+        leg = seq.active_leg or 0
+        attempts = len(st.searches.get(f"{st.level}:{leg}", {}).get("observations", [])) \
+            if leg else 0
+        output.SetFromVector([PHASES.index(st.phase) if st.phase in PHASES else -1, st.level,
+                              leg, attempts, st.phase == "fault", st.phase == "done",
+                              st.frame_level])

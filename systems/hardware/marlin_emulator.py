@@ -938,3 +938,55 @@ class MarlinEmulator:
             f"X:{d[0]:.2f} Y:{d[1]:.2f} Z:{d[2]:.2f} E:{d[3]:.2f} "
             f"Count X:{counts[0]} Y:{counts[1]} Z:{counts[2]}"
         )
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line: emulated boards for `ura hw climber` without the robot
+
+
+def start_climber_boards(rate: float | None = None, **kwargs) -> dict[str, MarlinEmulator]:
+    """Five started emulators named frame, leg1..leg4 (leg n accepts ``L<n>``), sharing one
+    clock (``rate``: a :class:`ScaledClock`, emulated time ``rate`` x faster)."""
+    clock = ScaledClock(rate) if rate else WallClock()
+    out = {"frame": MarlinEmulator(name="frame", legs=(), clock=clock, link_name="frame",
+                                   **kwargs).start()}
+    for n in range(1, 5):
+        out[f"leg{n}"] = MarlinEmulator(name=f"leg{n}", legs=(n,), clock=clock,
+                                        link_name=f"leg{n}", **kwargs).start()
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m ura.systems.hardware.marlin_emulator --boards 5 [--rate R]``: serve emulated
+    boards on ptys, print ``{"frame": PORT, "leg1": PORT, ...}`` (one JSON line), run until
+    Ctrl-C."""
+    import argparse
+    import json
+    import sys
+
+    p = argparse.ArgumentParser(description=main.__doc__)
+    p.add_argument("--boards", type=int, default=5, help="5: the CM3DP set (frame, leg1..4)")
+    p.add_argument("--rate", type=float, default=None, help="emulated time rate (default 1)")
+    args = p.parse_args(argv)
+    if args.boards != 5:
+        clock = ScaledClock(args.rate) if args.rate else WallClock()
+        emus = {f"board{k}": MarlinEmulator(name=f"board{k}", clock=clock,
+                                            link_name=f"board{k}").start()
+                for k in range(args.boards)}
+    else:
+        emus = start_climber_boards(args.rate)
+    print(json.dumps({k: e.port for k, e in emus.items()}), flush=True)
+    print("ports: " + " ".join(e.port for e in emus.values()), file=sys.stderr, flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        for e in emus.values():
+            e.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

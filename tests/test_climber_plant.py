@@ -1,0 +1,106 @@
+"""The CM3DP MultibodyPlant model and the in-process boards: the SDF is current, 14 actuated
+prismatic joints, the board model executes the sequencer's G-code exactly, and in the plant a
+plug pushed against the WAAM wall raises the current proxy over the 150 mA threshold while a
+free stroke stays near 140 mA."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.systems.analysis import Simulator
+
+from ura.models.registry import get_model
+from ura.systems.climber import gcode
+from ura.systems.climber.boards import BoardCommandError, BoardModel, make_boards
+from ura.systems.climber.model import JOINT_NAMES, climber_sdf, sdf_path
+
+
+def test_sdf_matches_generator_and_has_14_prismatic_joints() -> None:
+    assert sdf_path().read_text() == climber_sdf(), "run python -m ura.systems.climber.model"
+    assert get_model("cm3dp").path() == sdf_path()
+    plant = MultibodyPlant(0.0)
+    (inst,) = Parser(plant).AddModels(str(sdf_path()))
+    plant.Finalize()
+    joints = [plant.get_joint(j) for j in plant.GetJointIndices(inst)]
+    actuated = [j for j in joints if j.num_velocities() == 1]
+    assert sorted(j.name() for j in actuated) == sorted(JOINT_NAMES)
+    assert len(actuated) == 14 and all(j.type_name() == "prismatic" for j in actuated)
+    assert plant.num_actuated_dofs(inst) == 14
+    assert math.isclose(plant.CalcTotalMass(plant.CreateDefaultContext()), 25.0)
+    for leg in range(1, 5):
+        assert plant.get_joint_actuator(
+            plant.GetJointByName(f"leg{leg}_x", inst).index() and
+            plant.GetJointActuatorByName(f"leg{leg}_x", inst).index()).effort_limit() == 200.0
+
+
+def test_board_model_executes_gcode_in_time() -> None:
+    b = BoardModel("leg1", (1,), clamp_push=0.0015, clamp_duration=1.0)
+    b.execute(gcode.absolute(), 0.0)
+    b.execute(gcode.g1(x=0.030, feed_m_s=0.002), 0.0)  # 15 s stroke
+    assert b.busy(7.0) and math.isclose(b.position(7.5)[0], 0.015, abs_tol=1e-9)
+    assert math.isclose(b.velocity(7.5)[0], 0.002)
+    b.execute(gcode.quick_stop(), 5.0)  # M410: stops where it is
+    assert not b.busy(5.0) and math.isclose(b.position(9.0)[0], 0.010, abs_tol=1e-9)
+    b.execute(gcode.clamp(1), 5.0)
+    assert 0.4 < b.clamp_progress(5.5) < 0.6 and b.clamp_progress(6.1) == 1.0
+    b.execute(gcode.relative(), 7.0)
+    b.execute(gcode.g1(e=-0.0015, feed_m_s=0.001), 7.0)
+    assert b.clamp_progress(7.0) == 0.0  # the screw backs off: released
+    with pytest.raises(BoardCommandError):
+        b.execute("L2 X Y Z", 8.0)
+    assert set(make_boards()) == {"frame", "leg1", "leg2", "leg3", "leg4"}
+
+
+@pytest.fixture(scope="module")
+def plant_run():
+    """Level 1 of the default scenario to the end of leg 1's insertion (~16 s simulated)."""
+    from ura.diagrams.app import collect_logs
+    from ura.diagrams.climber import attempts_from_logs, build_climber_diagram, climber_spec
+    from ura.diagrams.scenario import load_scenario
+
+    sc = load_scenario("climber_two_levels")
+    spec = climber_spec(sc)
+    spec.placement = [0.0, 0.0, -0.008, 0.0]  # 8 mm low: the plug meets the wall first
+    app = build_climber_diagram(sc)
+    sim = Simulator(app.diagram)
+    sim.Initialize()
+    sim.AdvanceTo(22.0)
+    data = collect_logs(app, sim.get_context())
+    return app, sim, data, attempts_from_logs(data)
+
+
+def test_wall_contact_crosses_threshold_then_anchors(plant_run) -> None:
+    app, sim, data, attempts = plant_run
+    leg1 = [a for a in attempts if a.leg == 1]
+    assert len(leg1) >= 1
+    first = leg1[0]
+    assert not first.inserted and first.peak > 150.0  # the plug hit the wall: stopped
+    assert first.peak < 200.0  # never past the critical (200 N) limit
+    free = first.current[first.x < 0.004]  # before the wall face
+    assert abs(np.median(free) - 140.0) < 3.0
+    # the force came from contact: the actuator load ~ (peak - 140) mA * 3.33 N/mA
+    assert np.abs(data["force_N"][:, 0]).max() > 25.0
+    done = [a for a in leg1 if a.inserted]
+    if done:
+        assert done[0].peak < 150.0 and done[0].x.max() > 0.029
+
+
+@pytest.mark.slow
+def test_two_levels_in_the_plant(tmp_path) -> None:
+    """The whole `ura sim climber_two_levels` run (~300 s simulated, ~1 min CPU)."""
+    from ura.diagrams import applications
+    from ura.diagrams.run import RunOutputs, run_scenario
+    from ura.diagrams.scenario import load_scenario
+
+    applications.APPLICATIONS.setdefault("climber", "ura.diagrams.climber:build_climber_diagram")
+    s = run_scenario(load_scenario("climber_two_levels"), progress=False,
+                     outputs=RunOutputs(plot=tmp_path / "c.png"))
+    m = s["metrics"]
+    assert m["done"] and m["levels_climbed"] == 2 and m["success_rate"] == 1.0
+    assert m["force_limit_exceeded"] == 0 and m["max_current_mA"] < 200.0
+    assert max(abs(v) for v in m["final_tilt_deg"]) < 0.5
+    assert (tmp_path / "c_tilt.png").is_file() and (tmp_path / "c_insertion.png").is_file()
