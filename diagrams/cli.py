@@ -71,6 +71,16 @@ def build_parser() -> argparse.ArgumentParser:
     climber.add_argument("--emulator-rate", type=float, default=1.0,
                          help="emulated boards: time runs this many times faster")
     climber.add_argument("--resume", type=Path, help="continue from a saved climber_state.json")
+    tactile = hw.add_argument_group("tactile (grasp_and_lift: sensor board + Robotiq Hand-E)")
+    tactile.add_argument("--tactile-port", help="serial port of the tactile sensor board")
+    tactile.add_argument("--gripper-port", help="serial port of the Hand-E (Modbus RTU)")
+    tactile.add_argument("--calibration", type=Path,
+                         help="Hertz calibration table (JSON, from tactile_calibration)")
+    tactile.add_argument("--object", help="the grasped object (e.g. cable_r2)")
+    tactile.add_argument("--target-force", type=float, help="grip force target [N]")
+    tactile.add_argument("--emulate-devices", action="store_true",
+                         help="start an emulated sensor board and gripper on ptys, coupled "
+                              "through a virtual 2 mm cable, with its calibration")
 
     models_p = sub.add_parser("models", help="the model registry")
     models_sub = models_p.add_subparsers(dest="models_command", required=True)
@@ -117,6 +127,8 @@ def _run(args: argparse.Namespace, hardware: bool) -> int:
     scenario = load_scenario(args.scenario)
     if hardware and scenario.application == "climber":
         return _climber_hw(args, scenario)
+    if hardware and scenario.application == "grasp_and_lift":
+        return _tactile_hw(args, scenario)
     outputs = RunOutputs(html=args.html, log=args.log, plot=args.plot)
     if args.out is not None:
         outputs.html = outputs.html or args.out / f"{scenario.name}.html"
@@ -189,6 +201,47 @@ def _climber_hw(args: argparse.Namespace, scenario: Any) -> int:
         for key in ("done", "levels_climbed", "success_rate", "fault", "final_tilt_deg"):
             print(f"  {key}: {summary.get(key)}", file=sys.stderr)
     return 0 if summary.get("fault") is None else 1
+
+
+def _tactile_hw(args: argparse.Namespace, scenario: Any) -> int:
+    """``ura hw grasp_and_lift``: the gripper loop on the sensor board and the Hand-E."""
+    import contextlib
+
+    from ura.systems.hardware.faults import HardwareFault
+
+    from .scenario import ScenarioError
+    from .tactile_hardware import run_tactile_hardware
+
+    with contextlib.ExitStack() as stack:
+        calibration = args.calibration
+        if args.emulate_devices:
+            from ura.systems.tactile.hil import TactileGripperHIL, VirtualCable
+
+            cable = VirtualCable()
+            hil = stack.enter_context(TactileGripperHIL(cable, rate_hz=200.0))
+            tactile_port, gripper_port = hil.tactile_port, hil.gripper_port
+            calibration = calibration or cable.calibration_table()
+            print(f"emulated devices: tactile={tactile_port} gripper={gripper_port}",
+                  file=sys.stderr)
+        else:
+            if not (args.tactile_port and args.gripper_port and args.calibration):
+                raise ScenarioError("ura hw grasp_and_lift: give --tactile-port, --gripper-port "
+                                    "and --calibration TABLE.json, or --emulate-devices")
+            tactile_port, gripper_port = args.tactile_port, args.gripper_port
+        try:
+            summary = run_tactile_hardware(scenario, tactile_port, gripper_port,
+                                           calibration=calibration, object_name=args.object,
+                                           target_force=args.target_force)
+        except HardwareFault as exc:
+            print(f"ura: hardware fault: {exc}", file=sys.stderr)
+            return 1
+    summary.pop("logs", None)
+    if args.json:
+        _print_json(summary)
+    else:
+        for key, value in summary.get("metrics", {}).items():
+            print(f"  {key}: {value}", file=sys.stderr)
+    return 0
 
 
 def _print_summary(summary: dict[str, Any]) -> None:

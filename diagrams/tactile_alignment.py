@@ -131,7 +131,12 @@ class TactileTaskController(LeafSystem):
       radius [m]; target_force [N] per finger (alignment: the trial's target; lift: Eq. 1.21
       force with its margin); max_indentation [m] of the probe; R_WP0: (3, 3) pad orientation
       in world at wrist q = 0; h [m]: pitch axis height above the pad centre; alignment:
-      AlignmentParams; task: "align" | "lift"; lift_height, carry_distance [m]; seed.
+      AlignmentParams; task: "align" | "lift" | "hold" (hardware without an arm: after the
+      close, hold with the pressure loop running; the runner watches for slip); lift_height,
+      carry_distance [m]; seed; hertz: a calibrated model loaded from the Table 1.2 lookup
+      table (hardware: no F/T sensor at the gripper). With it the probe records (p, q) only
+      (``reference_force`` may stay unconnected) and only the Fig. 1.26 regressor is fitted;
+      without it the probe also fits the closed-form Hertz model on (F_ref, p).
     """
 
     def __init__(self, radius: float, target_force: float, *, max_indentation: float,
@@ -140,10 +145,11 @@ class TactileTaskController(LeafSystem):
                  timing: TaskTiming | None = None, lift_height: float = 0.015,
                  carry_distance: float = 0.02, force_noise_std: float = 0.02,
                  feedback_fraction: float = 0.5, integral_time: float = 0.1,
-                 seed: int = 0) -> None:
+                 seed: int = 0, hertz: HertzForceModel | None = None) -> None:
         super().__init__()
-        if task not in ("align", "lift"):
-            raise ValueError(f"task must be 'align' or 'lift', got {task!r}")
+        if task not in ("align", "lift", "hold"):
+            raise ValueError(f"task must be 'align', 'lift' or 'hold', got {task!r}")
+        self._hertz = hertz
         if not (radius > 0 and target_force > 0 and max_indentation > 0):
             raise ValueError("radius, target_force and max_indentation must be > 0")
         self._R, self._F, self._dmax = float(radius), float(target_force), float(max_indentation)
@@ -171,7 +177,8 @@ class TactileTaskController(LeafSystem):
 
     # ------------------------------------------------------------------ helpers
     def _read(self, context: Context) -> dict[str, float]:
-        return {n: float(p.Eval(context)[0]) for n, p in self._u.items()}
+        return {n: float(p.Eval(context)[0]) if p.HasValue(context) else math.nan
+                for n, p in self._u.items()}
 
     def _next(self, s: _TaskState, phase: int) -> None:
         s.phase, s.t_phase = phase, 0.0
@@ -199,8 +206,11 @@ class TactileTaskController(LeafSystem):
         if len(s.samples) < 10:
             raise ValueError(f"only {len(s.samples)} loaded probe samples (need >= 10)")
         F, p, q = (np.array(c) for c in zip(*s.samples, strict=True))
-        d = ProbingData(F, p, self._R, self._L, position=q)
-        s.model = calibrate(d, method="identified").entry().model()
+        if self._hertz is not None:
+            s.model = self._hertz
+        else:
+            d = ProbingData(F, p, self._R, self._L, position=q)
+            s.model = calibrate(d, method="identified").entry().model()
         s.reg = PressurePositionRegressor.fit(p, q)
         p_d = float(s.model.tactile_pressure(self._F))
         lo, hi = s.reg.p_range
@@ -254,7 +264,8 @@ class TactileTaskController(LeafSystem):
             rng = np.random.default_rng([self._rng_seed, len(s.samples), int(s.t_phase / dt)])
             s.F_ref = u["reference_force"] + self._noise * float(rng.standard_normal())
             p = u["mean_pressure"]
-            if u["in_contact"] > 0.5 and math.isfinite(p) and p > 0 and s.F_ref > 0.02:
+            loaded = self._hertz is not None or s.F_ref > 0.02
+            if u["in_contact"] > 0.5 and math.isfinite(p) and p > 0 and loaded:
                 s.samples = (*s.samples, (s.F_ref, p, s.q_cmd))
             if a >= 1.0:
                 self._next(s, RELEASE)
@@ -281,6 +292,9 @@ class TactileTaskController(LeafSystem):
             if s.t_phase >= T.close:
                 if not math.isfinite(s.first_error):
                     s.first_error = s.p_meas - s.p_d
+                if self._task == "hold":
+                    self._next(s, HOLD)
+                    return
                 if self._task == "lift":
                     s.wrist_from = s.wrist.copy()
                     s.wrist_to = s.wrist + [0.0, self._lift, 0.0]

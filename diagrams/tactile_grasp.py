@@ -51,7 +51,7 @@ from ura.systems.tactile.objects import OBJECTS, object_sdf
 from .app import AppDiagram, add_logger
 from .scenario import Scenario, ScenarioError
 from .scenario_tactile import TactileSpec
-from .tactile import _no_hardware, _spec, _wrist_feedforward
+from .tactile import _spec, _wrist_feedforward
 from .tactile_alignment import (
     CARRY,
     CONTROL_PERIOD,
@@ -127,8 +127,14 @@ def object_mu_for(mu_combined: float, mu_pad: float = PAD_MU) -> float:
 def build_grasp_and_lift_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
                                  hardware: bool = False,
                                  lcm: DrakeLcm | str | None = None) -> AppDiagram:
-    """Grasp-and-lift trials (module docstring)."""
-    _no_hardware(hardware, "grasp_and_lift")
+    """Grasp-and-lift trials (module docstring). The hardware gripper loop needs the two
+    serial ports and a calibration table: ``tactile_hardware.run_tactile_hardware``."""
+    if hardware:
+        raise ScenarioError("grasp_and_lift on hardware: use ura.diagrams.tactile_hardware."
+                            "run_tactile_hardware(scenario, tactile_port, gripper_port, "
+                            "calibration=...) (CLI: ura hw grasp_and_lift --tactile-port P "
+                            "--gripper-port Q --calibration TABLE); there is no arm, so the "
+                            "lift is a hold with a slip watch")
     spec = _spec(scenario)
     trials = lift_trials(spec)
     if not trials:

@@ -134,3 +134,9 @@ def test_hw_climber_on_emulated_boards_climbs_two_levels(tmp_path) -> None:
     summary = json.loads(out.stdout)
     assert summary["done"] and summary["levels_climbed"] == 2
     assert (tmp_path / "climber_state.json").is_file()
+
+
+def test_hw_grasp_without_ports_is_a_clear_error() -> None:
+    from ura.diagrams.cli import main
+
+    assert main(["hw", "grasp_and_lift"]) == 2

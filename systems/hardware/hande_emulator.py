@@ -24,7 +24,11 @@ automatic release completed.
 
 Emulated mechanics: the jaw gap [m] moves towards the request at the requested speed
 (20-150 mm/s); an object of width :attr:`object_width` stops a closing motion there (gOBJ = 2,
-current ~ force request); rATR opens slowly (20 mm/s) whatever else is asked, fault 0x0B then
+current ~ force request); with a ``contact_force(gap) -> N`` callable instead (a compliant
+object, e.g. the virtual cable of ``ura.systems.tactile.hil``) the fingers squeeze it and a
+closing motion stalls where that force reaches the force request (gOBJ = 2, current ~ force),
+otherwise they reach the requested position (gOBJ = 3) with the object's reaction force
+reflected in the current; rATR opens slowly (20 mm/s) whatever else is asked, fault 0x0B then
 0x0F, and only a reset (rACT 0 -> 1) clears it. :meth:`inject_fault` sets a fault code: a
 major fault (>= 0x08) stops the fingers until a reset. Requests with a bad CRC or another
 slave id get no answer (Modbus RTU); unknown function codes and addresses get exception
@@ -37,6 +41,7 @@ import os
 import select
 import threading
 import time
+from collections.abc import Callable
 
 from .pty import PtyLink
 
@@ -67,14 +72,18 @@ class HandEEmulator:
     """Emulated gripper on a pty (module docstring). ``port``: the path the host opens.
 
     Args:
-        object_width: [m] width of an object between the fingers (None: nothing).
+        object_width: [m] width of a rigid object between the fingers (None: nothing).
+        contact_force: ``f(gap [m]) -> [N]`` squeezing force of a compliant object (0 when
+            not touching, non-increasing in the gap); None: no compliant object.
         activation_time: [s] duration of the activation sequence.
         slave_id: Modbus address.
     """
 
     def __init__(self, object_width: float | None = None, activation_time: float = 0.3,
-                 slave_id: int = SLAVE_ID, link_name: str = "ttyHandE") -> None:
+                 slave_id: int = SLAVE_ID, link_name: str = "ttyHandE",
+                 contact_force: Callable[[float], float] | None = None) -> None:
         self.object_width = object_width
+        self.contact_force = contact_force
         self.activation_time = activation_time
         self.slave_id = slave_id
         self.link = PtyLink(link_name)
@@ -176,13 +185,29 @@ class HandEEmulator:
         w = self.object_width
         if closing and w is not None and self.gap >= w > new - 1e-12 and target < w:
             self.gap, self.obj, self._obj_pr = w, 2, pr
-            self.current = int(round(force / 185.0 * 60))  # ~0.6 A at full force
+            self.current = self._current(force)
+            return
+        f = self.contact_force
+        if f is not None and closing and f(new) > force:
+            lo, hi = new, self.gap  # f(lo) > force >= f(hi) (hi: where the step started)
+            for _ in range(30):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if f(mid) > force else (lo, mid)
+            self.gap, self.obj, self._obj_pr = hi, 2, pr
+            self.current = self._current(force)
             return
         self.gap = new
-        self.current = 5 if abs(new - target) > 1e-9 else 0
+        squeeze = f(new) if f is not None else 0.0
+        self.current = self._current(squeeze) if squeeze > 0 else (
+            5 if abs(new - target) > 1e-9 else 0)
         self.obj = 3 if abs(new - target) <= 1e-9 else 0
 
     _obj_pr = -1
+
+    @staticmethod
+    def _current(force: float) -> int:
+        """gCU (x 10 mA) for a grip force [N]: ~0.6 A at 185 N."""
+        return int(round(min(force, FORCE_RANGE[1]) / FORCE_RANGE[1] * 60))
 
     def input_bytes(self) -> bytes:
         status = (0x01 if self.rACT else 0) | (0x08 if self.rGTO else 0) | (self.sta << 4) | (
