@@ -15,11 +15,14 @@ Per Bernstein order N in {8, 12, 16} (those whose weights exist in models/rdf/):
   same points, for a plant whose only proximity geometries are the same repaired meshes,
   registered as ``Mesh`` (Drake's exact triangle-mesh distance) where Drake accepts them and
   as ``Convex`` (their convex hulls) where its mesh query refuses them ("very sharp edge"
-  after simplification; ``drake_shapes`` lists which). Its batch time is measured on a
-  subset of the configurations and scaled per configuration (``drake_batch_note``);
+  after simplification; ``drake_shapes`` lists which). The single-configuration query is
+  timed on the same 1000 points for both, interleaved in the same run (best of the Drake
+  passes vs best of the RDF passes); the batch time is measured on a subset of the
+  configurations and scaled per configuration (``drake_batch_note``);
 * CP compression (Sec. 3.3.11, Table 3.8): per rank, the relative field error (RMS of
   f_CP - f over RMS of f on the near-surface points) and the query speed-up over the full
-  basis.
+  basis (target: rank 16 >= 2x faster with relative error < 1e-2, ``cp16_meets_target``;
+  ``cp_target_met_at_some_rank``: whether any rank below the error target is >= 2x).
 
 Times are wall-clock best-of-several on one thread (set OMP_NUM_THREADS=1 for one-core
 numbers); speed-ups are ratios measured in the same run. ``quick=True``: N = 8 only, fewer
@@ -224,16 +227,26 @@ def _order(order: int, quick: bool, drake_cache: dict) -> dict[str, Any]:
         rdf.query(q, p)
 
     res["query_points"] = len(p)
-    res["query_ms"] = _best_ms(one, passes)
     key = "drake"
     if key not in drake_cache:
-        drake = _DrakeBaseline(rdf)
-        n_d = 200 if quick else 1000
+        drake_cache[key] = _DrakeBaseline(rdf)
+    drake = drake_cache[key]
+    # RDF and Drake on the same points in the same run, interleaved (RDF best-of-`passes`
+    # around each Drake pass), so a load change on the machine hits both
+    rdf_ms, drake_runs = [], []
+    dd = None
+    for _ in range(1 if quick else 2):
+        rdf_ms.append(_best_ms(one, passes))
         t = time.perf_counter()
-        dd = drake.query(q, p[:n_d])
-        drake_cache[key] = (drake, (time.perf_counter() - t) * 1e3 * len(p) / n_d, dd, n_d)
-    drake, drake_ms, dd, n_d = drake_cache[key]
+        dd = drake.query(q, p)
+        drake_runs.append((time.perf_counter() - t) * 1e3)
+    rdf_ms.append(_best_ms(one, passes))
+    res["query_ms"] = float(min(rdf_ms))
+    res["query_ms_median_of_bests"] = float(np.median(rdf_ms))
+    drake_ms = float(min(drake_runs))
+    n_d = len(p)
     res["drake_query_ms"] = drake_ms
+    res["drake_query_runs_ms"] = drake_runs
     res["drake_points_timed"] = n_d
     res["drake_geometries"] = drake.n_geometries
     res["drake_shapes"] = drake.shapes
@@ -276,9 +289,15 @@ def _order(order: int, quick: bool, drake_cache: dict) -> dict[str, Any]:
         rdf.query(q, pn)
 
     full_ms = _best_ms(full_q, passes)
-    res["cp"] = _cp_table(rdf, q, pn, [8, 16] if quick else [4, 8, 16, 32], passes, full_ms)
+    res["cp_full_query_ms"] = full_ms
+    res["cp"] = _cp_table(rdf, q, pn, [8, 16] if quick else [4, 8, 16, 24, 32], passes,
+                          full_ms)
     r16 = next(r for r in res["cp"] if r["rank"] == 16)
     res["cp16_meets_target"] = bool(r16["speedup_vs_full"] >= 2 and r16["relative_error"] < 1e-2)
+    # the smallest rank below the error target and whether it is >= 2x faster
+    ok = [r for r in res["cp"] if r["relative_error"] < 1e-2]
+    res["cp_smallest_rank_below_1e-2"] = ok[0]["rank"] if ok else None
+    res["cp_target_met_at_some_rank"] = any(r["speedup_vs_full"] >= 2 for r in ok)
     res["meets_speed_target"] = res["speedup_vs_drake"] >= 100
     return res
 

@@ -19,6 +19,11 @@ def rdf() -> RobotRdf:
     return RobotRdf.load("panda", order=8, train=False)
 
 
+@pytest.fixture(scope="module")
+def rdf_cp(rdf) -> RobotRdf:
+    return rdf.compress(2e-3)
+
+
 def scene(rdf, q, rng, n_env=3000, n_near=15, spread=0.03):
     """Uniform workspace points plus points near every link's surface (world frame)."""
     env = rng.uniform([-1.0, -1.0, -0.2], [1.0, 1.0, 1.3], (n_env, 3))
@@ -42,7 +47,7 @@ def reference(rdf, q, p, cutoff, mask=None):
     return full, dmin, np.where(np.isfinite(dmin), idx, -1)
 
 
-def test_derivative_matrix_and_pair_evaluator_match_batch(rdf):
+def test_derivative_matrix_and_pair_evaluator_match_batch(rdf, rdf_cp):
     t = np.random.default_rng(0).uniform(0, 1, 40)
     for n in (1, 2, 8, 16):
         b0, b1, b2 = bernstein_basis(t, n, 2)
@@ -50,7 +55,7 @@ def test_derivative_matrix_and_pair_evaluator_match_batch(rdf):
         np.testing.assert_allclose(b0 @ dm, b1, atol=1e-11)
         np.testing.assert_allclose(b0 @ dm @ dm, b2, atol=1e-9)
     rng = np.random.default_rng(1)
-    for batch in (rdf._batch, rdf.compress(2e-3)._batch):
+    for batch in (rdf._batch, rdf_cp._batch):
         ev = PairEvaluator(batch, chunk=500)  # several chunks
         L = len(batch)
         p = rng.uniform(-0.4, 0.4, (L, 120, 3)) + batch.st.centers[:, None]  # in and out
@@ -185,3 +190,62 @@ def test_link_minima_empty_far_and_bad_input(rdf):
         rdf.link_minima(Q_HOME, p, 0.1, point_mask=np.ones((11, 3), bool))
     with pytest.raises(RdfInputError, match="point_mask"):
         rdf.link_minima(Q_HOME, p, 0.1, point_mask=np.ones((11, 4), int))
+
+
+def test_values_pass_equals_full_evaluation_and_is_continuous(rdf, rdf_cp):
+    """PairEvaluator.values_t/values_x (the value-only pass of the culled queries) equal
+    evaluate_t; value and gradient are continuous across the normalised domain boundary
+    (|x| = 1, resp. the ellipsoid) in the fast path, for both projections."""
+    rng = np.random.default_rng(6)
+    ell = RobotRdf(rdf.robot_name, rdf.weights, rdf.tree, rdf.joint_names, "ellipsoid",
+                   rdf.tau, source=rdf.source)
+    for r in (rdf, ell, rdf_cp):
+        ev = r._pairs
+        L = ev.L
+        link = np.repeat(np.arange(L), 60)
+        x = rng.normal(size=(3, len(link)))
+        x *= rng.uniform(0.2, 2.5, len(link)) / np.linalg.norm(x, axis=0)  # in and out
+        p = x * ev.scales[link] + ev.centers[:, link]
+        d, g = ev.evaluate_t(link, p)
+        np.testing.assert_allclose(ev.values_t(link, p), d, atol=1e-12)
+        np.testing.assert_allclose(ev.values_x(link, x), d, atol=1e-12)
+        dx, gx = ev.evaluate_x(link, x)
+        np.testing.assert_allclose(dx, d, atol=1e-12)
+        np.testing.assert_allclose(gx, g, atol=1e-11)
+        # boundary points: the unit sphere, or each link's fitted ellipsoid
+        u = rng.normal(size=(len(link), 3))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        if r.projection == "ellipsoid":
+            b = r._batch
+            on = (u * b.el_axes[link])[:, None] @ np.swapaxes(b.el_rot[link], 1, 2)
+            on = on[:, 0] + b.el_center[link]
+        else:
+            on = u
+        eps = 1e-7
+        pin = (on * (1 - eps)).T * ev.scales[link] + ev.centers[:, link]
+        pout = (on * (1 + eps)).T * ev.scales[link] + ev.centers[:, link]
+        d_in, g_in = ev.evaluate_t(link, pin)
+        d_out, g_out = ev.evaluate_t(link, pout)
+        np.testing.assert_allclose(d_in, d_out, atol=1e-6)
+        np.testing.assert_allclose(g_in, g_out, atol=1e-5)
+        np.testing.assert_allclose(ev.values_t(link, pin), ev.values_t(link, pout), atol=1e-6)
+
+
+def test_filter_points_culled_equals_full_query(rdf):
+    rng = np.random.default_rng(7)
+    for q in (Q_HOME, Q_HOME + rng.uniform(-1, 1, 7)):
+        p = scene(rdf, q, rng, n_env=2500, n_near=80, spread=0.02)
+        for tol in (0.0, 0.01, 0.05):
+            kept, keep = rdf.filter_points(q, p, tolerance=tol)
+            ref = rdf.query(q, p).min_distance[0] > tol
+            np.testing.assert_array_equal(keep, ref)
+            np.testing.assert_array_equal(kept, p[ref])
+            assert 0 < (~keep).sum() < len(p)
+    with pytest.raises(RdfInputError, match="NaN or inf"):
+        rdf.filter_points(Q_HOME, np.array([[0.1, np.nan, 0.2]]))
+    with pytest.raises(RdfInputError, match="tolerance"):
+        rdf.filter_points(Q_HOME, p, tolerance=-1.0)
+    with pytest.raises(RdfInputError, match="one configuration"):
+        rdf.filter_points(np.stack([Q_HOME, Q_HOME]), p)
+    far = np.array([[5.0, 5.0, 5.0]])
+    assert rdf.filter_points(Q_HOME, far)[1].all()

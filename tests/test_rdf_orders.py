@@ -21,6 +21,8 @@ def test_higher_order_weights(order):
     except MissingWeightsError:
         pytest.skip(f"no committed panda_N{order} weights")
     assert all(m.model.order == order for m in rdf.weights.meshes)
+    size = sum(rdf.source.with_suffix(e).stat().st_size for e in (".npz", ".json"))
+    assert size < 10e6, f"panda_N{order} weights are {size / 1e6:.1f} MB (committed: < 10 MB)"
     rng = np.random.default_rng(order)
     errs = []
     for name in rdf.link_names[::2]:

@@ -17,6 +17,10 @@ their derivatives, one row block per needed derivative pair), W_(i) the mode-1 u
 (N, N^2). The x contraction is a row-wise dot (N per pair). For CP fields (Eq. 3.78, 3.81)
 each mode is a (K, N) @ (N, R) product and the rank sum a row-wise dot.
 
+:meth:`PairEvaluator.values_x` is the value-only pass of the culled queries (value row
+inside the domain, value and gradient rows at the projected point outside: no Hessian);
+they then evaluate gradients only at the per-link minima.
+
 Shapes: K pairs, N order (padded to the largest), R rank. Units: p [m] in each link's mesh
 frame; distances [m]; gradients w.r.t. p dimensionless.
 """
@@ -41,21 +45,28 @@ _HESS = [(2, 0, 0), (0, 2, 0), (0, 0, 2), (1, 1, 0), (1, 0, 1), (0, 1, 1)]
 _ALL = _VAL_GRAD + _HESS
 
 
+_COMB: dict[int, np.ndarray] = {}
+
+
 def basis0(t: np.ndarray, order: int) -> np.ndarray:
     """Order-N Bernstein basis (Eq. 3.32) at t (M,): (N, M) (points last, contiguous), from
     power tables built by cumulative products: C(N-1, n) t^n (1 - t)^(N-1-n)."""
     m = len(t)
-    tp = np.empty((order, m))
-    sp = np.empty((order, m))
-    tp[0] = 1.0
-    sp[0] = 1.0
+    c = _COMB.get(order)
+    if c is None:
+        c = _COMB[order] = comb(order - 1, np.arange(order))[:, None]
+    # powers of t (row 0 of ts) and of 1 - t (row 1) together
+    pw = np.empty((order, 2, m))
+    pw[0] = 1.0
     if order > 1:
-        tp[1] = t
-        np.subtract(1.0, t, out=sp[1])
+        ts = pw[1]
+        ts[0] = t
+        np.subtract(1.0, t, out=ts[1])
         for i in range(2, order):  # (np.cumprod along axis 0 is much slower)
-            np.multiply(tp[i - 1], t, out=tp[i])
-            np.multiply(sp[i - 1], sp[1], out=sp[i])
-    return comb(order - 1, np.arange(order))[:, None] * tp * sp[::-1]
+            np.multiply(pw[i - 1], ts, out=pw[i])
+    out = pw[:, 0] * pw[::-1, 1]
+    out *= c
+    return out
 
 
 def _derivative_powers(order: int) -> list[np.ndarray]:
@@ -137,41 +148,42 @@ class PairEvaluator:
         return out
 
     # ------------------------------------------------------------------ fields
-    def _field(self, x: np.ndarray, link: np.ndarray, hess: bool) -> np.ndarray:
+    def _field(self, x: np.ndarray, link: np.ndarray, hess: bool, value_only: bool = False
+               ) -> np.ndarray:
         """Field outputs (O, K) w.r.t. normalised x (3, K): rows value, gradient (x, y, z)
         and, if ``hess``, Hessian xx, yy, zz, xy, xz, yz (Eq. 3.53-3.56, or 3.78/3.81 for
-        CP), for link-sorted pairs."""
+        CP), for link-sorted pairs; ``value_only``: the value row alone (O = 1)."""
         k, n = x.shape[1], self.n
         b = self._bases((x - D_MIN) / _SPAN, link)  # (3, N, K)
-        starts = np.searchsorted(link, np.arange(self.L + 1))
-        outs = _ALL if hess else _VAL_GRAD
+        starts = np.searchsorted(link, np.arange(self.L + 1)).tolist()
+        outs = _VAL_GRAD[:1] if value_only else (_ALL if hess else _VAL_GRAD)
         if self.cp:
             r = self.rank
-            g = np.empty((3, 3 * r, k))
+            nd = 1 if value_only else (3 if hess else 2)  # derivative orders needed
+            g = np.empty((3, nd * r, k))
             for li in range(self.L):
                 s, e = starts[li], starts[li + 1]
                 if e > s:
                     for ax in range(3):
-                        g[ax, :, s:e] = self.fac[ax, li] @ b[ax, :, s:e]
-            g = g.reshape(3, 3, r, k)  # lambda is folded into the x factors
-            xy = {}
+                        g[ax, :, s:e] = self.fac[ax, li, : nd * r] @ b[ax, :, s:e]
+            g = g.reshape(3, nd, r, k)  # lambda is folded into the x factors
             res = np.empty((len(outs), k))
             for o, (dx, dy, dz) in enumerate(outs):
-                if (dx, dy) not in xy:
-                    xy[dx, dy] = g[0, dx] * g[1, dy]
-                res[o] = np.einsum("rk,rk->k", xy[dx, dy], g[2, dz])
+                # the rank sum as one three-operand pass (no (R, K) temporaries: several
+                # times faster than a product then a two-operand reduction)
+                res[o] = np.einsum("rk,rk,rk->k", g[0, dx], g[1, dy], g[2, dz])
             return res
         w = self.w_h if hess else self.w_g
         no = len(outs)
+        rows = no * n
         byz = (b[1][:, None, :] * b[2][None, :, :]).reshape(n * n, k)  # Phi_y (x) Phi_z
-        f = np.empty((no * n, k))
+        f = np.empty((rows, k))
         for li in range(self.L):
             s, e = starts[li], starts[li + 1]
             if e > s:  # one (outputs N, N^2) @ (N^2, K_l) BLAS product per link
-                f[:, s:e] = w[li] @ byz[:, s:e]
-        f = f.reshape(no, n, k)
-        f *= b[0][None]
-        return f.sum(axis=1)
+                np.matmul(w[li, :rows], byz[:, s:e], out=f[:, s:e])
+        # the x contraction, row-wise: out[o, k] = sum_i f[o, i, k] b_x[i, k]
+        return np.einsum("oik,ik->ok", f.reshape(no, n, k), b[0])
 
     def _normalised(self, x: np.ndarray, link: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """f_hat (K,) and grad_x f_hat (3, K) at normalised x (3, K), extended outside the
@@ -257,3 +269,70 @@ class PairEvaluator:
         """
         v, g = self.evaluate_t(link, np.ascontiguousarray(np.asarray(p, float).T))
         return v, g.T
+
+    def evaluate_x(self, link: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Distances (K,) [m] and gradients (3, K) at normalised x (3, K) (Eq. 3.35) for K
+        link-sorted pairs."""
+        k = len(link)
+        if k <= self.chunk:
+            v, g = self._normalised(x, link)
+        else:
+            v, g = np.empty(k), np.empty((3, k))
+            for s in range(0, k, self.chunk):
+                sl = slice(s, s + self.chunk)
+                v[sl], g[:, sl] = self._normalised(x[:, sl], link[sl])
+        return v * self.scales[link], g
+
+    def values_t(self, link: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Distances (K,) [m] alone for K link-sorted pairs, p (3, K) [m] in the mesh frames.
+
+        The same function as :meth:`evaluate_t` (to rounding), cheaper: inside the domain
+        only the value row of the contraction, outside the value and gradient at the
+        projected point (the extension's value needs the normal derivative, not the
+        Hessian). Used to find per-link minima before the gradients are computed there.
+        """
+        link = np.asarray(link)
+        if len(link) == 0:
+            return np.zeros(0)
+        return self.values_x(link, (p - self.centers[:, link]) / self.scales[link])
+
+    def values_x(self, link: np.ndarray, x: np.ndarray, r2: np.ndarray | None = None
+                 ) -> np.ndarray:
+        """:meth:`values_t` at normalised x (3, K) (Eq. 3.35); ``r2`` (K,): |x|^2 if known."""
+        k = len(link)
+        if k <= self.chunk:
+            return self._values_normalised(x, link, r2) * self.scales[link]
+        v = np.empty(k)
+        for s in range(0, k, self.chunk):
+            sl = slice(s, s + self.chunk)
+            v[sl] = self._values_normalised(x[:, sl], link[sl],
+                                            None if r2 is None else r2[sl])
+        return v * self.scales[link]
+
+    def _values_normalised(self, x: np.ndarray, link: np.ndarray,
+                           r2: np.ndarray | None = None) -> np.ndarray:
+        """f_hat (K,) at normalised x (3, K), extended outside (value part of
+        :meth:`_normalised`)."""
+        if self.projection != "sphere":
+            return self._normalised(x, link)[0]
+        if r2 is None:
+            r2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
+        out = r2 > 1.0
+        xo = np.flatnonzero(out)
+        if len(xo) == 0:
+            return self._field(x, link, False, value_only=True)[0]
+        ro = np.sqrt(r2[xo])
+        xe = x.copy()
+        n = x[:, xo] / ro
+        xe[:, xo] = n
+        res = self._field(xe, link, False)
+        v = res[0]
+        go = res[1:4, xo]
+        d = ro - 1.0
+        if self.tau > 0:
+            gn = np.einsum("ik,ik->k", n, go)
+            beta = self.tau * (1.0 - np.exp(-d / self.tau))
+            v[xo] = v[xo] + d + (gn - 1.0) * beta
+        else:
+            v[xo] = v[xo] + d  # Eq. (3.40)
+        return v

@@ -223,16 +223,26 @@ class RobotRdf:
         self._body = np.array([tree.index[n] for n in self.link_names])
         self._X_LM = np.stack([weights.links[n][1] for n in self.link_names])
         self._pairs = PairEvaluator(self._batch)
-        self._fk_cache: tuple[bytes, tuple] | None = None
-        # culling spheres (Sec. 3.3.10): minimal ball of each repaired mesh, link frame
-        cen, rad = [], []
-        for n in self.link_names:
+        # FK of the last configuration and what the culled queries derive from it
+        self._fk_cache: tuple[bytes, tuple, dict | None] | None = None
+        # culling volumes (Sec. 3.3.10) of each repaired mesh: its minimal ball in the link
+        # frame (public), and, for the culled queries, the ball and the axis-aligned box
+        # about the normalisation centre c (the box centre) in the mesh frame: radius
+        # max |v - c|, half extents max |v - c| per axis [m]
+        cen, rad, c_rad, c_half = [], [], [], []
+        for li, n in enumerate(self.link_names):
             i, x_lm = weights.links[n]
-            c_m, r = trimesh.nsphere.minimum_nsphere(np.asarray(weights.meshes[i].mesh.vertices))
+            v = np.asarray(weights.meshes[i].mesh.vertices, float)
+            c_m, r = trimesh.nsphere.minimum_nsphere(v)
             cen.append(x_lm[:3, :3] @ c_m + x_lm[:3, 3])
             rad.append(float(r) * (1.0 + 1e-9) + 1e-9)
+            rel = np.abs(v - self._pairs.centers[:, li])
+            c_rad.append(float(np.sqrt((rel * rel).sum(axis=1).max())) * (1.0 + 1e-9) + 1e-9)
+            c_half.append(rel.max(axis=0) * (1.0 + 1e-9) + 1e-9)
         self.sphere_center_L = np.array(cen)  # (L, 3) [m]
         self.sphere_radius = np.array(rad)  # (L,) [m]
+        self._cull_radius = np.array(c_rad)  # (L,) [m]
+        self._cull_half = np.array(c_half)  # (L, 3) [m]
         # joint data of the q Jacobian: the body whose joint each q_k drives
         qb = np.full(tree.nq, -1)
         for b, k in enumerate(tree.q_index):
@@ -394,13 +404,19 @@ class RobotRdf:
         x_wm = X[:, self._body] @ self._X_LM  # (C, L, 4, 4)
         rot, org = x_wm[..., :3, :3], x_wm[..., :3, 3]
         C, L, P = len(q2), len(self._body), len(p)
-        # p_M = R^T (p - t) for every (link, configuration, point), points last: (3, L, C, P)
-        p_m = (np.einsum("clji,jp->ilcp", rot, p.T)
-               - np.einsum("clji,clj->ilc", rot, org)[..., None])
+        # normalised mesh-frame coordinates x = (R^T (p - t) - c) / s (Eq. 3.35, 3.73) of
+        # every (link, configuration, point), points last, (3, L, C, P): one BLAS product
+        ev = self._pairs
+        a = (rot / ev.scales[None, :, None, None]).transpose(3, 1, 0, 2)  # (3, L, C, 3)
+        off = (np.einsum("clji,clj->ilc", rot, org) + ev.centers[:, :, None]
+               ) / ev.scales[None, :, None]
+        x = (a.reshape(3 * L * C, 3) @ p.T).reshape(3, L, C, P)
+        x -= off[..., None]
         link = np.repeat(np.arange(L), C * P)  # link-major, as PairEvaluator wants
-        d, g_m = self._pairs.evaluate_t(link, p_m.reshape(3, L * C * P))
+        d, g_m = ev.evaluate_x(link, x.reshape(3, L * C * P))
         d = d.reshape(L, C, P).transpose(1, 0, 2)
-        g_w = np.einsum("clij,jlcp->clpi", rot, g_m.reshape(3, L, C, P))
+        # world gradients R g_M, (C, L, P, 3)
+        g_w = (rot @ g_m.reshape(3, L, C, P).transpose(2, 1, 0, 3)).transpose(0, 1, 3, 2)
         gq = None
         if gradient_q:
             gq = np.zeros((C, L, P, self.nq))
@@ -416,21 +432,95 @@ class RobotRdf:
         if self._fk_cache is not None and self._fk_cache[0] == key:
             return self._fk_cache[1]
         out = self.tree.forward(q1)
-        self._fk_cache = (key, out)
+        self._fk_cache = (key, out, None)
         return out
+
+    def _frames(self, q1: np.ndarray) -> dict:
+        """Per-configuration data of the culled queries for q1 (1, nq), cached with the FK.
+
+        Keys: ``rot`` (L, 3, 3) / ``org`` (L, 3) X_WM of every link mesh; ``At`` (3L, 3),
+        ``bt`` (3, L, 1): the normalised mesh-frame coordinates (Eq. 3.35, 3.73)
+        x_l = (R_l^T (p - t_l) - c_l) / s_l of points p (M, 3) for all links are
+        (At @ p.T).reshape(3, L, M) - bt, one product; ``mid``/``half`` (3,) [m] a world
+        box containing every link's culling box before growing; ``A1``, ``C`` (nq, 3) the
+        joint terms of the q Jacobian (see :meth:`link_minima`).
+        """
+        X, axis_w, origin_w = self._forward_one(q1)
+        cached = self._fk_cache
+        if cached[2] is not None:
+            return cached[2]
+        x_wm = X[0, self._body] @ self._X_LM  # (L, 4, 4)
+        rot, org = x_wm[:, :3, :3], x_wm[:, :3, 3]
+        ev = self._pairs
+        c = ev.centers.T  # (L, 3) [m] normalisation centres, mesh frame
+        c_w = (rot @ c[..., None])[..., 0] + org
+        h_w = (np.abs(rot) @ self._cull_half[..., None])[..., 0]
+        lo, hi = (c_w - h_w).min(axis=0), (c_w + h_w).max(axis=0)
+        s = ev.scales
+        rs = rot / s[:, None, None]
+        a = axis_w[0, self._q_body]  # (nq, 3) joint axes, world
+        o = origin_w[0, self._q_body]  # points on them
+        pri = self._q_prismatic[:, None]
+        fr = {"rot": rot, "org": org,
+              "At": np.ascontiguousarray(rs.transpose(2, 0, 1).reshape(-1, 3)),
+              "bt": ((np.einsum("lji,lj->il", rot, org) + c.T) / s)[..., None],
+              "mid": 0.5 * (lo + hi), "half": 0.5 * (hi - lo),
+              "A1": np.where(pri, 0.0, a),
+              "C": np.where(pri, -a, a[:, [1, 2, 0]] * o[:, [2, 0, 1]]
+                            - a[:, [2, 0, 1]] * o[:, [1, 2, 0]])}  # a x o
+        self._fk_cache = (cached[0], cached[1], fr)
+        return fr
+
+    def _cull(self, fr: dict, p: np.ndarray, grow: float, mask: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Candidate (link, point) pairs: points within ``grow`` [m] of a link's culling ball
+        and box (about its normalisation centre, both containing the mesh).
+
+        One pass over all P points against the robot-wide box, then the survivors (M) in
+        every link's normalised mesh frame at once. Returns ``sel`` (M,) the surviving point
+        indices, ``y`` (3, L * M) those points' normalised coordinates x (Eq. 3.35) in every
+        link (column l * M + m: point sel[m] for link l), ``r2`` (L * M,) their |x|^2, and
+        ``pair`` (K,) the candidate columns (link-major, points ascending within a link).
+        """
+        # column-wise tests: numpy reductions over a length-3 axis are slow
+        mid, half = fr["mid"], fr["half"] + grow
+        inb = np.abs(p[:, 0] - mid[0]) <= half[0]
+        inb &= np.abs(p[:, 1] - mid[1]) <= half[1]
+        inb &= np.abs(p[:, 2] - mid[2]) <= half[2]
+        sel = np.flatnonzero(inb)
+        M, L = len(sel), len(self._body)
+        y = (fr["At"] @ p[sel].T).reshape(3, L, M)
+        y -= fr["bt"]
+        s = self._pairs.scales
+        bh = ((self._cull_half + grow) / s[:, None]).T[..., None]  # (3, L, 1)
+        cand = np.abs(y[0]) <= bh[0]
+        cand &= np.abs(y[1]) <= bh[1]
+        cand &= np.abs(y[2]) <= bh[2]
+        r2 = y[0] * y[0]
+        r2 += y[1] * y[1]
+        r2 += y[2] * y[2]
+        reach = (self._cull_radius + grow) / s
+        cand &= r2 <= (reach * reach)[:, None]
+        if mask is not None:
+            cand &= mask[:, sel]
+        return sel, y.reshape(3, L * M), r2.ravel(), np.flatnonzero(cand)
 
     def link_minima(self, q: np.ndarray, p_W: np.ndarray, cutoff: float,
                     point_mask: np.ndarray | None = None, project_steps: int = 1
                     ) -> LinkMinima:
         """Per link, the closest point of a cloud within ``cutoff`` (culled; for the CA task).
 
-        Culling (Sec. 3.3.10): each link's minimal bounding sphere (centre c_l, radius r_l,
-        from its repaired mesh) is placed by FK; only points with |p - c_l| <= r_l + cutoff
-        + CULL_SLACK are evaluated (a point within ``cutoff`` of the link's surface is
-        always inside that ball, so the result is that of :meth:`query` for all of them).
-        The surviving (link, point) pairs are evaluated in one flat batch
-        (:class:`~.fast.PairEvaluator`, Eq. 3.71-3.73), and per link the point of smallest
-        signed distance with f <= cutoff is kept.
+        Culling (Sec. 3.3.10): each link's bounding ball and mesh-frame bounding box of
+        its repaired mesh, both about its normalisation centre, are placed by FK; one
+        vectorised pass drops the points outside a world box around all of them grown by
+        g = cutoff + CULL_SLACK, and of the rest only the (link, point) pairs inside both
+        the ball and the box grown by g are evaluated (a point within ``cutoff`` of the
+        link's surface lies in both, so the result is that of :meth:`query` for all of
+        them). The surviving pairs are evaluated in one flat batch for their values only
+        (:meth:`~.fast.PairEvaluator.values_x`, Eq. 3.71-3.73); per link the point of
+        smallest signed distance with f <= cutoff is kept (ties: the lowest point index),
+        and the gradient, projection and q Jacobian are computed only at those (<= L)
+        points.
 
         Args:
             q: one configuration (nq,) [rad, m].
@@ -471,50 +561,46 @@ class RobotRdf:
                          np.full((L, 3), np.nan))
         if P == 0:
             return out
-        X, axis_w, origin_w = self._forward_one(q2)
-        x_wl = X[0, self._body]  # (L, 4, 4)
-        c_w = np.einsum("lij,lj->li", x_wl[:, :3, :3], self.sphere_center_L) + x_wl[:, :3, 3]
-        # squared distances (L, P) to the sphere centres, one BLAS product
-        d2 = (np.einsum("pi,pi->p", p, p)[None] - 2.0 * (c_w @ p.T)
-              + np.einsum("li,li->l", c_w, c_w)[:, None])
-        reach = self.sphere_radius + cut + CULL_SLACK
-        cand = d2 <= (reach * reach)[:, None]
-        if point_mask is not None:
-            cand &= m
-        li, pi = np.nonzero(cand)  # link-major: sorted by link
-        if len(li) == 0:
+        fr = self._frames(q2)
+        sel, y, r2, pair = self._cull(fr, p, cut + CULL_SLACK,
+                                      m if point_mask is not None else None)
+        if len(pair) == 0:
             return out
-        x_wm = x_wl @ self._X_LM
-        rot, org = x_wm[:, :3, :3], x_wm[:, :3, 3]
-        p_m = np.einsum("kji,kj->ki", rot[li], p[pi] - org[li])  # R^T (p - t), Eq. (3.73)
-        d, g_m = self._pairs.evaluate(li, p_m)
-        ok = d <= cut
-        if not ok.any():
+        M = len(sel)
+        # values of all candidate pairs (no gradients), then per link the smallest
+        d = self._pairs.values_x(pair // M, y[:, pair], r2[pair])
+        dm = np.full(L * M, np.inf)
+        dm[pair] = np.where(d <= cut, d, np.inf)
+        dm = dm.reshape(L, M)
+        am = dm.argmin(axis=1)  # the first (lowest point index) of equal minima
+        lw = np.flatnonzero(dm[np.arange(L), am] < np.inf)
+        if len(lw) == 0:
             return out
-        li, pi, d, g_m, p_m = li[ok], pi[ok], d[ok], g_m[ok], p_m[ok]
-        order = np.lexsort((d, li))
-        first = order[np.r_[True, li[order][1:] != li[order][:-1]]]  # per link, its min
-        lw, pw, dw = li[first], pi[first], d[first]
-        g_w = np.einsum("kij,kj->ki", rot[lw], g_m[first])
+        pw = sel[am[lw]]
+        # value and gradient only at the winners (Eq. 3.71-3.73)
+        ev = self._pairs
+        dw, gg = ev.evaluate_x(lw, y[:, lw * M + am[lw]])
+        gg = gg.T  # (W, 3) mesh frame
+        s_w = ev.scales[lw]
+        x = y[:, lw * M + am[lw]].T * s_w[:, None] + ev.centers[:, lw].T  # (W, 3) [m], M
+        rot, org = fr["rot"][lw], fr["org"][lw]
+        g_w = (rot @ gg[..., None])[..., 0]
         # Eq. (3.69) in the mesh frame, then back to W
-        x = p_m[first]
-        dd, gg = dw, g_m[first]
-        for s in range(max(int(project_steps), 0)):
-            if s > 0:
-                dd, gg = self._pairs.evaluate(lw, x)
+        dd = dw
+        for st in range(max(int(project_steps), 0)):
+            if st > 0:
+                dd, gg = ev.evaluate(lw, x)
             gn = np.sqrt(np.maximum(np.einsum("ki,ki->k", gg, gg), 1e-24))
             # Newton length alpha = f / |grad f|, at most 2 |f| (deep inside a link the fit's
             # gradient can be small)
             x = x - (dd / (gn * np.maximum(gn, 0.5)))[:, None] * gg
-        p_rob = np.einsum("kij,kj->ki", rot[lw], x) + org[lw]
-        # d f / d q = -grad f . v_k(p), v_k = a_k x (p - o_k) (revolute) or a_k (prismatic)
-        a = axis_w[0, self._q_body]  # (nq, 3)
-        o = origin_w[0, self._q_body]
+        p_rob = (rot @ x[..., None])[..., 0] + org
+        # d f / d q_k = -grad f . v_k(p): v_k = a_k x (p - o_k) (revolute) or a_k
+        # (prismatic), i.e. -a_k . (p x grad f) + grad f . (a_k x o_k) resp. -grad f . a_k:
+        # jac = -(p x g) A1^T + g C^T with the per-q A1, C of _frames
         pp = p[pw]
-        v = np.cross(a[None], pp[:, None] - o[None])  # (W, nq, 3)
-        if self._q_prismatic.any():
-            v[:, self._q_prismatic] = a[self._q_prismatic]
-        jac = -np.einsum("ki,kqi->kq", g_w, v) * self._moves[lw]
+        pxg = pp[:, [1, 2, 0]] * g_w[:, [2, 0, 1]] - pp[:, [2, 0, 1]] * g_w[:, [1, 2, 0]]
+        jac = (g_w @ fr["C"].T - pxg @ fr["A1"].T) * self._moves[lw]
         out.distance[lw], out.index[lw], out.gradient_p[lw] = dw, pw, g_w
         out.p_robot_W[lw], out.jacobian_q[lw], out.p_obstacle_W[lw] = p_rob, jac, pp
         return out
@@ -527,6 +613,10 @@ class RobotRdf:
                       ) -> tuple[np.ndarray, np.ndarray]:
         """Self-filter a point cloud: drop the points within ``tolerance`` [m] of the robot's
         zero level set (returns of the robot itself, and points inside it).
+
+        Culled like :meth:`link_minima` (grown by tolerance + CULL_SLACK): only the
+        (link, point) pairs near a link's bounding volumes are evaluated, values only;
+        the result equals ``query(q, p).min_distance > tolerance``.
 
         Args:
             q: one configuration (nq,).
@@ -543,7 +633,16 @@ class RobotRdf:
         if p.size == 0:
             return np.zeros((0, 3)), np.zeros(0, bool)
         p = _check_points(p, "p_W")
-        keep = self.query(q2, p).min_distance[0] > tolerance
+        # culled (Sec. 3.3.10): a point outside every link's ball and box grown by
+        # tolerance + CULL_SLACK is farther than the tolerance from the robot and is kept
+        # without evaluating the field; the others are kept if every candidate link's
+        # distance exceeds the tolerance
+        sel, y, r2, pair = self._cull(self._frames(q2), p, float(tolerance) + CULL_SLACK)
+        keep = np.ones(len(p), bool)
+        if len(pair):
+            M = len(sel)
+            d = self._pairs.values_x(pair // M, y[:, pair], r2[pair])
+            keep[sel[pair[d <= tolerance] % M]] = False
         return p[keep], keep
 
     def project_to_surface(self, q: np.ndarray, p_W: np.ndarray, tol: float = 1e-5,
