@@ -12,7 +12,8 @@ LeafSystem does every period, timed on the stacks of the shipped scenarios:
 * ``dual``: dual_panda_pick_place's composite stack (14 DoF, SCA intra- and inter-robot over
   the self cloud, ECA against the table-top grid) at the configuration where the arms meet.
 
-Baseline (same run): the same step with the RDF's per-link minimum query replaced by Drake's
+Times are the best-of-N CPU time of this process per step, BLAS on one thread. Baseline (same
+run): the same step with the RDF's per-link minimum query replaced by Drake's
 ``QueryObject.ComputeSignedDistanceToPoint`` with threshold d_max (which culls geometries by
 their bounding volumes) on the same points, over the RDF's repaired link meshes:
 baseline = step - (RDF query time) + (Drake query time). Target: the 5 000-point single-arm
@@ -31,13 +32,16 @@ TARGET_MS = 2.0
 
 
 def _median_ms(fn: Callable[[], Any], repeats: int) -> float:
+    """CPU time of this process per call [ms]: the best of ``repeats`` calls (the intrinsic
+    cost; other load on a shared machine only adds to it, as in ``ura bench tp``). BLAS runs
+    on one thread."""
     fn()  # warm caches
     times = []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(times))
+        times.append(time.process_time() - t0)
+    return 1e3 * float(np.min(times))
 
 
 def _controller(name: str) -> Any:

@@ -65,7 +65,7 @@ def test_derivative_matrix_and_pair_evaluator_match_batch(rdf, rdf_cp):
         np.testing.assert_allclose(g1, g0.reshape(-1, 3), atol=1e-11)
 
 
-@pytest.mark.parametrize("cutoff", [0.05, 0.2])
+@pytest.mark.parametrize("cutoff", [0.05, 0.2, 0.4])  # 0.4: thousands of pairs (pruned)
 def test_link_minima_equals_full_query(rdf, cutoff):
     rng = np.random.default_rng(2)
     lo = np.array([-2.8, -1.7, -2.8, -3.0, -2.8, 0.0, -2.8])

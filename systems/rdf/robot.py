@@ -35,6 +35,12 @@ from .weights import find_weights, train_robot
 __all__ = ["LinkMinima", "RdfQueryResult", "RobotRdf", "kinematic_tree_from_plant"]
 
 CULL_SLACK = 0.005  # [m] extra radius of the culling spheres (covers the fit error)
+# branch and bound of link_minima: margin of the ball lower bound over the fit's error [m],
+# the band above a link's smallest bound evaluated first [m], and the number of candidate
+# pairs below which every candidate is evaluated
+PRUNE_SLACK = 0.03
+BNB_BAND = 0.02
+BNB_MIN_PAIRS = 256
 
 
 @dataclass
@@ -505,6 +511,34 @@ class RobotRdf:
             cand &= mask[:, sel]
         return sel, y.reshape(3, L * M), r2.ravel(), np.flatnonzero(cand)
 
+    def _minimum_candidates(self, pair: np.ndarray, M: int, y: np.ndarray, r2: np.ndarray,
+                            cut: float) -> tuple[np.ndarray, np.ndarray]:
+        """Values at the candidate pairs that can hold their link's minimum (branch and
+        bound): a point at distance r from a link's ball centre is at least r - R_l -
+        PRUNE_SLACK from the fitted surface (R_l the ball radius; the slack covers the fit's
+        error). Each link's pairs whose bound is within BNB_BAND of its smallest bound are
+        evaluated first; of the others only those whose bound is below their link's best
+        value so far can still win. Returns the evaluated pairs and their values [m]."""
+        ev = self._pairs
+        lk = pair // M  # link-major: pairs are sorted by link
+        if len(pair) <= BNB_MIN_PAIRS:
+            return pair, ev.values_x(lk, y[:, pair], r2[pair])
+        L = len(self.link_names)
+        bound = np.sqrt(r2[pair]) * ev.scales[lk] - self._cull_radius[lk] - PRUNE_SLACK
+        starts = np.flatnonzero(np.r_[True, lk[1:] != lk[:-1]])
+        low = np.full(L, np.inf)
+        low[lk[starts]] = np.minimum.reduceat(bound, starts)
+        first = bound <= low[lk] + BNB_BAND
+        i1 = np.flatnonzero(first)
+        d1 = ev.values_x(lk[i1], y[:, pair[i1]], r2[pair[i1]])
+        best = np.full(L, cut)
+        np.minimum.at(best, lk[i1], d1)
+        i2 = np.flatnonzero(~first & (bound <= best[lk]))
+        if len(i2) == 0:
+            return pair[i1], d1
+        d2 = ev.values_x(lk[i2], y[:, pair[i2]], r2[pair[i2]])
+        return np.concatenate([pair[i1], pair[i2]]), np.concatenate([d1, d2])
+
     def link_minima(self, q: np.ndarray, p_W: np.ndarray, cutoff: float,
                     point_mask: np.ndarray | None = None, project_steps: int = 1
                     ) -> LinkMinima:
@@ -567,8 +601,9 @@ class RobotRdf:
         if len(pair) == 0:
             return out
         M = len(sel)
-        # values of all candidate pairs (no gradients), then per link the smallest
-        d = self._pairs.values_x(pair // M, y[:, pair], r2[pair])
+        # values of the candidate pairs that can hold a link's minimum (no gradients), then
+        # per link the smallest
+        pair, d = self._minimum_candidates(pair, M, y, r2, cut)
         dm = np.full(L * M, np.inf)
         dm[pair] = np.where(d <= cut, d, np.inf)
         dm = dm.reshape(L, M)
