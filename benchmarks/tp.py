@@ -2,8 +2,9 @@
 
 One step is what ``TaskPriorityController`` does every period: take the end-effector
 references of that instant (``set_inputs``, as from a trajectory source's ports), compute the
-kinematics of the task frames (``DrakeKinematics.state``: Drake FK and Jacobians) and evaluate
-and solve the stack (``TaskStack.solve``). Two stacks:
+kinematics of the task frames (``DrakeKinematics.state``: Drake FK and Jacobians; the frame keys
+are collected once, as the controller does) and evaluate and solve the stack
+(``TaskStack.solve``). Two stacks:
 
   panda  7 DoF: the ``panda_ee_limits`` scenario's joint-limit (with the tightened joint 3),
          singularity and end-effector tasks, three priority levels;
@@ -82,6 +83,7 @@ class _Case:
         self.kin, self.ee, self.period = kin, ee, period
         self.stack = TaskStack(levels, solver)
         self.stack.bind(kin.layouts, kin.n_q, kin.n_u)
+        self.stack_frames = self.stack.frames  # as the controller: resolved once
         self.states, self.times, self.refs = states, times, refs
         plant = kin.plant
         self.plant = plant
@@ -106,7 +108,7 @@ class _Case:
     # --- task-priority controller step
     def tp_step(self, i: int) -> np.ndarray:
         self.ee.set_inputs(self.refs[i])
-        state = self.kin.state(self.states[i], self.times[i], self.period, self.stack.frames)
+        state = self.kin.state(self.states[i], self.times[i], self.period, self.stack_frames)
         return self.stack.solve(state, self.times[i]).u
 
     # --- Drake baseline step: FK + Jacobians + desired twist + DoDifferentialInverseKinematics

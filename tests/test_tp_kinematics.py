@@ -25,6 +25,7 @@ from ura.systems.tp import (
     orientation_error,
     quaternion_error_matrix,
 )
+from ura.systems.tp.activation import joint_limit_activation
 from ura.systems.tp.jacobians import (
     base_cartesian_jacobian,
     geometric_jacobian,
@@ -255,6 +256,77 @@ def test_joint_limit_task_eq_4_66_4_67(panda: DrakeKinematics) -> None:
         JointLimitTask("jl", "panda", [0.0] * 7, [0.1] * 7, margin_lower=0.3)
     with pytest.raises(ValueError, match="task 'jl': has 6 joints but robot 'panda' has 7"):
         JointLimitTask("jl", "panda", lower[:6], upper[:6]).bind(panda.layouts, 7, 7)
+
+
+def test_joint_limit_task_per_joint_path_equals_the_array_functions(panda: DrakeKinematics
+                                                                      ) -> None:
+    """The per-joint evaluation (plain floats) gives Eq. 4.66 / 4.67 exactly as
+    ``joint_limit_activation`` and ``distance_to_band``, in the bands, beyond the limits and
+    with an infinite limit; replaced parameters are picked up, edited ones refused."""
+    lower, upper = panda.joint_limits("panda")
+    lower[0] = -np.inf
+    jl = JointLimitTask("jl", "panda", lower, upper, margin_lower=0.3, margin_upper=0.2,
+                        gain=[1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0])
+    jl.bind(panda.layouts, 7, 7)
+    rng = np.random.default_rng(3)
+    lo, hi = np.where(np.isfinite(lower), lower, -3.0), upper
+    for _ in range(200):
+        q = rng.uniform(lo - 0.1, hi + 0.1)
+        ev = jl.evaluate(panda.state(q))
+        a = joint_limit_activation(q, jl.lower, jl.upper, jl.margin_lower, jl.margin_upper)
+        np.testing.assert_allclose(ev.activation, a, rtol=0.0, atol=1e-15)
+        np.testing.assert_array_equal(ev.error, jl.distance_to_band(q))
+        np.testing.assert_array_equal(ev.reference, jl.gain * jl.distance_to_band(q))
+    with pytest.raises(ValueError, match="read-only"):
+        jl.upper[2] = 0.0
+    q = np.array(PANDA.q_home)
+    assert not jl.evaluate(panda.state(q)).activation.any()
+    jl.upper = np.where(np.arange(7) == 2, q[2] + 0.1, upper)  # replaced: band now active
+    assert jl.evaluate(panda.state(q)).activation[2] > 0.0
+
+
+def test_singularity_task_inactive_shortcut_matches_the_svd(panda: DrakeKinematics) -> None:
+    """Above σ_th⁺ the task takes σ_min from the eigenvalues of J Jᵀ (no SVD, no gradient):
+    the same σ_min as the SVD to 1e-12, activation exactly 0, a zero row."""
+    sa = SingularityAvoidanceTask("sa", "panda", "panda",
+                                  SingularityGains(sigma_lower=0.01, sigma_upper=0.03))
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        q = Q_PANDA + rng.normal(scale=0.5, size=7)
+        state = panda.state(q, frames=["panda"])
+        s = sigma_min(state.frames["panda"].J_q)[0]
+        ev = sa.evaluate(state)
+        assert ev.error[0] == pytest.approx(0.03 - s, rel=0.0, abs=1e-12 * max(1.0, s))
+        assert ev.reference[0] == pytest.approx(2.0 * (0.03 - s), rel=0.0, abs=1e-11)
+        if s > 0.0301:
+            assert ev.activation[0] == 0.0 and not ev.J.any()
+
+
+def test_end_effector_port_fast_path_equals_checked_path(panda: DrakeKinematics) -> None:
+    """Port values as float arrays (the control loop's fast path) and as lists (the checked
+    path) give the same evaluation; bad values are still rejected with the task's name."""
+    state = panda.state(Q_PANDA, frames=["panda"])
+    f = state.frames["panda"]
+    q_ref = f.q_WF + np.array([0.0, 0.004, -0.002, 0.006])  # norm 1 ± 1e-2: normalised
+    values = {"panda.p_WE": f.p_WF + [0.01, -0.02, 0.03], "panda.q_WE": q_ref,
+              "panda.V_WE": np.array([0.1, -0.2, 0.3, 0.01, 0.02, -0.03])}
+    fast = EndEffectorTask("ee", ["panda"], ["port"], EndEffectorGains(kp=3.0, kr=2.0,
+                                                                       max_angular_speed=0.05))
+    fast.set_inputs(values)
+    slow = EndEffectorTask("ee", ["panda"], ["port"], EndEffectorGains(kp=3.0, kr=2.0,
+                                                                       max_angular_speed=0.05))
+    slow.set_inputs({k: v.tolist() for k, v in values.items()})
+    a, b = fast.evaluate(state), slow.evaluate(state)
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_allclose(x, y, rtol=0.0, atol=1e-15)
+    np.testing.assert_allclose(a.error[3:], orientation_error(q_ref / np.linalg.norm(q_ref),
+                                                              f.q_WF), atol=1e-15)
+    bad = dict(values, **{"panda.q_WE": np.array([2.0, 0.0, 0.0, 0.0])})
+    with pytest.raises(ValueError, match="task 'ee': port reference of frame 'panda': q_WE"):
+        fast.set_inputs(bad)
+    bad = dict(values, **{"panda.p_WE": np.array([np.nan, 0.0, 0.0])})
+    with pytest.raises(ValueError, match="p_WE contains NaN"):
+        fast.set_inputs(bad)
 
 
 def test_singularity_task_predicts_sigma_rate(panda: DrakeKinematics) -> None:

@@ -33,6 +33,7 @@ from ura.systems.tp.jacobians import (
     sigma_min,
     skew,
 )
+from ura.systems.tp.solver import saturate_increment
 
 
 # ----------------------------------------------------------------------------- activation
@@ -203,6 +204,107 @@ def test_fading_higher_task_to_full_activation_is_continuous() -> None:
     us = np.array(us)
     assert np.max(np.abs(np.diff(us, axis=0))) < 0.01 * np.max(np.abs(us))
     assert abs(us[-1, 0]) < 1e-6  # fully active: joint 0 is locked at its reference (0)
+
+
+def _literal_stack(levels: list[LevelInput], n: int, reg: RegularisationParams,
+                   limits: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(R1) and [86]'s recursion written out literally (every row, (n, n) eigen-decomposition
+    of Xᵀ A X, explicit inverses, "priority" saturation): the reference for the solver's
+    exact shortcuts."""
+    rho, Q = np.zeros(n), np.eye(n)
+    for J, a, xdot in levels:
+        X = J @ Q
+        A = np.diag(a)
+        mu, V = np.linalg.eigh(X.T @ A @ X)
+        tau = np.minimum(np.sqrt(np.clip(mu, 0.0, None)) / reg.sigma_threshold, 1.0)
+        d = np.clip(mu, 0.0, None) + reg.lambda_max ** 2 * 0.5 * (np.cos(np.pi * tau) + 1.0)
+        N = V @ np.diag(d) @ V.T
+        IQ = np.eye(n) - Q
+        pinv_I = np.linalg.solve(N, X.T @ A @ A)
+        pinv_Q = np.linalg.solve(N + reg.eta * IQ.T @ IQ, X.T @ A @ A)
+        delta = Q @ pinv_I @ (X @ pinv_Q) @ (xdot - J @ rho)
+        if limits is not None:
+            delta = saturate_increment(rho, delta, limits)[0]
+        rho = rho + delta
+        Q = Q @ (np.eye(n) - pinv_I @ X)
+    return rho, Q
+
+
+def _random_level(rng: np.random.Generator, n: int) -> LevelInput:
+    m = int(rng.integers(1, n + 3))
+    J = rng.normal(size=(m, n))
+    kind = rng.integers(5)
+    if kind == 1 and m > 1:  # nearly dependent rows: damped directions
+        J[-1] = 0.5 * J[0] + 1e-4 * rng.normal(size=n)
+    elif kind == 2:  # small Jacobian: every direction damped
+        J *= 0.01
+    elif kind == 3:  # joint rows (J = selection of I)
+        J = np.eye(n)[rng.choice(n, min(m, n), replace=False)]
+    m = J.shape[0]
+    a = [np.ones(m), np.zeros(m), (rng.random(m) > 0.5) * rng.random(m),
+         np.full(m, 1e-4), rng.random(m)][int(rng.integers(5))]
+    return LevelInput(J, a, rng.normal(size=m))
+
+
+@pytest.mark.parametrize("eta", [0.0, 1e-3, 0.1])
+def test_solver_shortcuts_equal_the_literal_recursion(eta: float) -> None:
+    """Dropped inactive rows, skipped levels, the closed-form one-row level, the Cholesky
+    (undamped) and eigen (damped) paths: all equal the literal (R1) recursion to rounding."""
+    rng = np.random.default_rng(11)
+    reg = RegularisationParams(eta=eta)
+    paths = set()
+    for _ in range(300):
+        n = int(rng.choice([3, 7, 14]))
+        levels = [_random_level(rng, n) for _ in range(int(rng.integers(1, 5)))]
+        limits = rng.uniform(0.5, 3.0, n) if rng.random() < 0.5 else None
+        params = SolverParams(reg, "priority" if limits is not None else "none",
+                              None if limits is None else list(limits))
+        u = solve_stack(levels, n, params).u
+        u_ref, _ = _literal_stack(levels, n, reg, limits)
+        np.testing.assert_allclose(u, u_ref, rtol=0.0, atol=1e-8 * max(1.0, np.abs(u_ref).max()))
+        paths.update(int(np.count_nonzero(lv.a)) for lv in levels)
+    assert {0, 1, 2}.issubset(paths)
+
+
+def test_solver_well_conditioned_stack_matches_to_1e_12() -> None:
+    """A 7-DoF stack like the Panda's (joint row partly active > SA row > EE 6 rows): the
+    fast paths give the literal recursion's command and projector to ~1e-12 of their size
+    (the literal evaluation has rounding errors of that order itself), with and without
+    damping."""
+    rng = np.random.default_rng(12)
+    reg = RegularisationParams()
+    for scale in (1.0, 0.015):  # 0.015: the EE Jacobian's singular values inside σ_th
+        J_ee = scale * rng.normal(size=(6, 7))
+        levels = [LevelInput(np.eye(7), np.array([0, 0, 0.4, 0, 0, 0, 0.0]), rng.normal(size=7)),
+                  LevelInput(rng.normal(size=(1, 7)), np.array([0.7]), rng.normal(size=1)),
+                  LevelInput(J_ee, np.ones(6), rng.normal(size=6))]
+        for k in range(1, 4):
+            res = solve_stack(levels[:k], 7, SolverParams(reg))
+            u_ref, Q_ref = _literal_stack(levels[:k], 7, reg)
+            tol = 5e-12 * max(1.0, np.abs(u_ref).max())
+            np.testing.assert_allclose(res.u, u_ref, rtol=0.0, atol=tol)
+            np.testing.assert_allclose(res.Q, Q_ref, rtol=0.0, atol=5e-12)
+            res2 = solve_stack(levels[-k:], 7, SolverParams(reg))  # EE first (Q = I)
+            u2 = _literal_stack(levels[-k:], 7, reg)[0]
+            np.testing.assert_allclose(res2.u, u2, rtol=0.0,
+                                       atol=5e-12 * max(1.0, np.abs(u2).max()))
+
+
+def test_undamped_shortcut_at_the_damping_threshold() -> None:
+    """σ_min of A^{1/2} X just above / below σ_th: the Cholesky test picks the undamped or the
+    eigen path, and both agree with the literal recursion (the damping is C¹ there)."""
+    rng = np.random.default_rng(13)
+    reg = RegularisationParams(sigma_threshold=0.05, lambda_max=0.02)
+    U, _, Vt = np.linalg.svd(rng.normal(size=(3, 6)), full_matrices=False)
+    for s in (0.05 * (1 + 1e-3), 0.05 * (1 + 1e-9), 0.05 * (1 - 1e-9), 0.05 * (1 - 1e-3)):
+        J = U @ np.diag([1.0, 0.4, s]) @ Vt
+        for a in (np.ones(3), np.array([1.0, 0.6, 1.0])):
+            lv = [LevelInput(np.eye(6)[:2], np.array([0.3, 0.0]), np.array([0.2, 0.1])),
+                  LevelInput(J, a, np.array([0.1, -0.2, 0.3]))]
+            for levels in (lv[1:], lv):
+                u = solve_stack(levels, 6, SolverParams(reg)).u
+                np.testing.assert_allclose(u, _literal_stack(levels, 6, reg)[0], rtol=1e-10,
+                                           atol=1e-12)
 
 
 def test_regularised_pinv_reduces_to_known_cases() -> None:

@@ -82,8 +82,12 @@ class DrakeKinematics:
             u_start += layout.num_commands
         self._q_index = np.array(q_index, dtype=int)
         self._v_index = np.array(v_index, dtype=int)
-        # Drake's [ω; v] rows reordered to [v; ω], columns: the controlled joints' velocities
-        self._J_index = np.ix_([3, 4, 5, 0, 1, 2], self._v_index)
+        # Drake's [ω; v] rows reordered to [v; ω], columns: the controlled joints' velocities,
+        # as flat indices into Drake's (6, n_v) Jacobian (one ``take``)
+        self._n_v = plant.num_velocities()
+        self._J_flat = (np.array([3, 4, 5, 0, 1, 2])[:, None] * self._n_v
+                        + self._v_index[None, :])
+        self._world = plant.world_frame()
         self.n_q, self.n_u = q_start, u_start
         self._frame_cache: dict[str, tuple[Frame, str]] = {}
         self._origin = np.zeros(3)
@@ -186,14 +190,17 @@ class DrakeKinematics:
 
     def frame_kinematics(self, key: str, G: np.ndarray, q: np.ndarray) -> FrameKinematics:
         """Pose and Jacobians of one frame at the positions last set (``set_positions``)."""
-        frame, robot = self.resolve_frame(key)
-        plant, ctx = self.plant, self._context
+        cached = self._frame_cache.get(key)
+        frame, robot = cached if cached is not None else self.resolve_frame(key)
+        plant, ctx, world = self.plant, self._context, self._world
         X = frame.CalcPoseInWorld(ctx)
-        world = plant.world_frame()
         J_drake = plant.CalcJacobianSpatialVelocity(
             ctx, JacobianWrtVariable.kV, frame, self._origin, world, world)
-        J_q = J_drake[self._J_index]  # [v; ω], (6, n_q)
-        J = J_q if G is self._G_identity else J_q @ G
+        J_q = J_drake.take(self._J_flat)  # [v; ω], (6, n_q)
+        if G is self._G_identity:
+            return FrameKinematics(X.translation(), X.rotation().ToQuaternion().wxyz(), J_q,
+                                   J_q)
+        J = J_q @ G
         layout = self.layouts[robot]
         if layout.base_type is not None and layout.base_mode == "body":
             # Eq. 4.9 / 4.12: [J_base(θ, r_w) | J_arm] at the task point, world frame.
@@ -209,8 +216,11 @@ class DrakeKinematics:
     def state(self, q: np.ndarray, t: float = 0.0, dt: float = 1e-3,
               frames: Iterable[str] = ()) -> TPState:
         """TPState at stacked positions q (n_q,) with the kinematics of ``frames``."""
-        q = np.asarray(q, dtype=float).copy()
-        self.set_positions(q)
+        q = np.array(q, dtype=float)  # a copy: the state keeps it
+        if q.shape != (self.n_q,) or not math.isfinite(q.sum()):
+            self.set_positions(q)  # raises naming the problem
+        self._q_full[self._q_index] = q
+        self.plant.SetPositions(self._context, self._q_full)
         G = self.command_map(q)
         kin = {key: self.frame_kinematics(key, G, q) for key in frames}
         return TPState(float(t), float(dt), q, G, kin, dict(self.layouts))

@@ -275,9 +275,174 @@ def _first_level(J: np.ndarray, a: np.ndarray, reg: RegularisationParams,
     return (Vt.T * gain) @ (U.T if full else U.T * (a * sqrt_a))
 
 
-def _no_saturation_needed(rho: np.ndarray, delta: np.ndarray, limits: np.ndarray | None) -> bool:
-    """True when ρ + Δ is within the limits (then α = 1 in :func:`saturate_increment`)."""
-    return limits is None or bool((np.abs(rho + delta) <= limits).all())
+_EYE: dict[int, np.ndarray] = {}
+_SHIFT: dict[tuple[int, float], np.ndarray] = {}
+
+
+def _eye(n: int) -> np.ndarray:
+    """A read-only identity (n, n), shared."""
+    eye = _EYE.get(n)
+    if eye is None:
+        eye = _EYE[n] = np.eye(n)
+        eye.flags.writeable = False
+    return eye
+
+
+def _scaled_eye(n: int, scale: float) -> np.ndarray:
+    """A read-only scale * I (n, n), shared."""
+    key = (n, scale)
+    out = _SHIFT.get(key)
+    if out is None:
+        out = _SHIFT[key] = scale * np.eye(n)
+        out.flags.writeable = False
+    return out
+
+
+def _undamped_factor(G: np.ndarray, sigma_threshold: float) -> np.ndarray | None:
+    """Upper Cholesky factor of G = B Bᵀ (m, m) if every eigenvalue μ_i of G exceeds σ_th²
+    (then √μ_i > σ_th, so p_i = 0 for every singular direction of B and no damping acts), else
+    None. The test is exact: G - σ_th² I is positive definite iff λ_min(G) > σ_th²."""
+    _, info = _lapack.dpotrf(G - _scaled_eye(G.shape[0], sigma_threshold ** 2), lower=0,
+                             clean=0)
+    if info != 0:
+        return None
+    c, info = _lapack.dpotrf(G, lower=0, clean=0)
+    return c if info == 0 else None
+
+
+def _scalar_level(j: np.ndarray, alpha: float, xdot: float, Q: np.ndarray | None,
+                  rho: np.ndarray, reg: RegularisationParams, n: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(Δρ before saturation, Q_k) of a level with one active row (J = j (n,), a = α > 0).
+
+    (R1) in closed form: with x = j Q, b = √α x and g = bᵀb, Xᵀ A X = b bᵀ has the eigenvalue g
+    along b and 0 across it, so d = g + p(√g) along b and λ_max² across, and
+      X^{#,A,I} = b α^{3/2} / d,   X^{#,A,I} X = (α / d) b bᵀ,
+      Xᵀ A X + VᵀPV + η (I-Q)ᵀ(I-Q) = λ² I + w b bᵀ + η (I-Q)ᵀ(I-Q),  w = (g + p - λ²) / g,
+    with (p - λ²)/g = -λ² sin²(c√g)/g, c = π / (2 σ_th), evaluated without cancellation."""
+    th, lam2 = reg.sigma_threshold, reg.lambda_max ** 2
+    if Q is None:
+        x, e = j, xdot
+    else:
+        x, e = j @ Q, xdot - float(j @ rho)
+    sa = math.sqrt(alpha)
+    b = x if alpha == 1.0 else x * sa
+    g = float(b @ b)
+    s = math.sqrt(g)
+    p = 0.0 if s >= th else lam2 * 0.5 * (math.cos(math.pi * s / th) + 1.0)
+    k = 1.0 / (g + p)  # > 0: p = λ² > 0 at g = 0
+    d_a = alpha * sa  # α^{3/2}
+    if Q is None or reg.eta == 0.0:
+        # X^# W e = X^# (X (X^# e)), X^# e = b k α^{3/2} e, X b = g / √α
+        v = b * (k * d_a * (g / sa) * k * d_a * e)
+    else:
+        if s >= th:
+            w = 1.0 - lam2 / g
+        else:
+            c = 0.5 * math.pi / th
+            z = c * s
+            sinc = math.sin(z) / z if z > 0.0 else 1.0
+            w = 1.0 - lam2 * c * c * sinc * sinc
+        C = _eye(n) - Q
+        R = np.dot(C.T, C)
+        R *= reg.eta
+        R += np.multiply.outer(b, w * b)
+        R += _scaled_eye(n, lam2)
+        _, z_, info = _lapack.dposv(R, b * (d_a * e), lower=0)
+        if info != 0:  # pragma: no cover - not positive definite to working precision
+            z_ = np.linalg.solve(0.5 * (R + R.T), b * (d_a * e))
+        v = b * (k * d_a * float(x @ z_))
+    kb = b * (k * alpha)
+    if Q is None:
+        return v, _eye(n) - np.multiply.outer(b, kb)
+    return Q @ v, Q - np.multiply.outer(Q @ b, kb)
+
+
+def _undamped_level(J: np.ndarray, a: np.ndarray, xdot: np.ndarray, full: bool,
+                    Q: np.ndarray | None, rho: np.ndarray, reg: RegularisationParams, n: int
+                    ) -> tuple[np.ndarray, np.ndarray] | None:
+    """(Δρ before saturation, Q_k) of a level with m >= 2 active rows whose B = A^{1/2} X has
+    every singular value above σ_th (so P = 0 in (R1)), or None when it has not (or m > n).
+
+    Then Xᵀ A X + VᵀPV = BᵀB + λ² (I - Π) on the row space / null space of B (eigenvalues
+    μ_i >= σ_th² have p_i = 0, the null space has μ = 0 and p = λ²), Π = Bᵀ G⁻¹ B, G = B Bᵀ,
+    and the push-through identity gives X^{#,A,I} = Bᵀ G⁻¹ A^{3/2}: everything from one
+    (m, m) Cholesky factor instead of an (n, n) eigen-decomposition."""
+    m = a.shape[0]
+    if m > n:
+        return None
+    if Q is None:
+        X, e = J, xdot
+    else:
+        X, e = J @ Q, xdot - J @ rho
+    if full:
+        B = AB = X
+        De = e
+    else:
+        sa = np.sqrt(a)
+        d_a = a * sa
+        B = X * sa[:, None]
+        AB = X * d_a[:, None]
+        De = d_a * e
+    G = B @ B.T
+    c = _undamped_factor(G, reg.sigma_threshold)
+    if c is None:
+        return None
+    BT = B.T
+    KAB, _ = _lapack.dpotrs(c, AB, lower=0)
+    P = BT @ KAB  # X^{#,A,I} X (n, n)
+    if Q is None and full:
+        # A = I and no damping: W = X X^# = G G⁻¹ = I, so X^# W e = X^# e = Jᵀ G⁻¹ e
+        v = BT @ _lapack.dpotrs(c, e, lower=0)[0]
+    elif Q is None or reg.eta == 0.0:
+        y, _ = _lapack.dpotrs(c, De, lower=0)
+        v = P @ (BT @ y)  # X^# W e = X^# X X^# e
+    else:
+        lam2 = reg.lambda_max ** 2
+        KB = KAB if full else _lapack.dpotrs(c, B, lower=0)[0]
+        C = _eye(n) - Q
+        R = np.dot(C.T, C)
+        R *= reg.eta
+        R += BT @ (B - lam2 * KB)  # BᵀB - λ² Π
+        R += _scaled_eye(n, lam2)
+        rhs = BT @ De
+        _, z, info = _lapack.dposv(R, rhs, lower=0)
+        if info != 0:  # pragma: no cover - not positive definite to working precision
+            z = np.linalg.solve(0.5 * (R + R.T), rhs)
+        v = P @ z  # X^{#,A,I} X X^{#,A,Q} e
+    if Q is None:
+        return v, _eye(n) - P
+    return Q @ v, Q - Q @ P
+
+
+def _general_level(J: np.ndarray, a: np.ndarray, xdot: np.ndarray, full: bool,
+                   Q: np.ndarray | None, rho: np.ndarray, reg: RegularisationParams, n: int
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(Δρ before saturation, Q_k) of any level, from the eigen-decomposition of (R1)."""
+    if Q is None:
+        X_pinv_I = _first_level(J, a, reg, full)
+        v = X_pinv_I @ (J @ (X_pinv_I @ xdot))  # X^# W e with W = X X^#
+        P = X_pinv_I @ J
+        Q_new = -P
+        Q_new.flat[:: n + 1] += 1.0  # I - X^# X
+        return v, Q_new
+    X = J @ Q
+    X_pinv_I, X_pinv_Q = _pinv_pair(X, a, Q, reg)
+    v = Q @ (X_pinv_I @ (X @ (X_pinv_Q @ (xdot - J @ rho))))
+    return v, Q - Q @ (X_pinv_I @ X)
+
+
+def _limits_array(params: SolverParams) -> np.ndarray:
+    """``params.velocity_limits`` as a float array, kept on the params object (rebuilt when the
+    list is replaced or its values change)."""
+    lim = params.velocity_limits
+    cached = params.__dict__.get("_limits_cache")
+    if cached is None or cached[0] is not lim or cached[1] != list(lim):
+        arr = np.array(lim, dtype=float)
+        arr.flags.writeable = False
+        cached = (lim, list(lim), arr)
+        params.__dict__["_limits_cache"] = cached
+    return cached[2]
 
 
 def solve_stack(levels: Sequence[LevelInput], n: int,
@@ -297,50 +462,54 @@ def solve_stack(levels: Sequence[LevelInput], n: int,
     with activation 0 contribute nothing to (R1) (they enter as Xᵀ A X and Xᵀ A A), so they are
     dropped, and a level whose rows are all inactive (an inequality task outside its band) is
     skipped (Δρ = 0, Q unchanged); while Q is still the identity, X = J and the η term
-    (I - Q)ᵀ(I - Q) vanishes, so one inverse serves both roles and comes from a thin SVD
-    (:func:`_first_level`); products are taken as matrix-vector products (W is not formed).
+    (I - Q)ᵀ(I - Q) vanishes, so one inverse serves both roles. The inverses come from the
+    (m, m) matrix B Bᵀ, B = A^{1/2} X, rather than from the (n, n) Xᵀ A X: a level with one
+    active row in closed form (:func:`_scalar_level`), one whose singular values all exceed
+    σ_th (no damping) from a Cholesky factor (:func:`_undamped_level`), any other from the
+    eigen-decomposition (:func:`_general_level`); products with vectors are taken as
+    matrix-vector products (W is not formed).
     """
     params = params or SolverParams()
     reg = params.regularisation
     limits = None
     if params.saturation != "none" and params.velocity_limits is not None:
-        limits = np.asarray(params.velocity_limits, dtype=float)
+        limits = _limits_array(params)
         if limits.shape != (n,):
             raise ValueError(f"velocity_limits has shape {limits.shape}, expected ({n},)")
-    priority = params.saturation == "priority"
+    priority = limits is not None and params.saturation == "priority"
     rho = np.zeros(n)
     Q: np.ndarray | None = None  # None: Q = I (no level has acted yet, so ρ = 0 too)
     results: list[LevelResult] = []
     skipped = LevelResult(np.zeros(n), 1.0)
     for k, raw in enumerate(levels):
         J, a, xdot = _check_level(k, raw, n) if validate else raw
-        a_min = a.min() if a.size else 0.0
-        if not a_min > 0.0:
-            if not a.size or a.max() == 0.0:
-                results.append(skipped)
-                continue
-            active = a > 0.0
-            J, a, xdot = J[active], a[active], xdot[active]
-            a_min = a.min()
-        e = xdot if Q is None else xdot - J @ rho
-        if Q is None:
-            X = J
-            X_pinv_I = _first_level(J, a, reg, a_min == 1.0)
-            delta = X_pinv_I @ (X @ (X_pinv_I @ e))  # X^# W e with W = X X^#
+        m = a.shape[0]
+        active = np.count_nonzero(a) if m != 1 else int(a[0] != 0.0)  # a >= 0: a > 0
+        if active == 0:
+            results.append(skipped)
+            continue
+        if active < m:
+            rows = a.nonzero()[0]
+            if active == 1:
+                i = int(rows[0])
+                J, a, xdot = J[i:i + 1], a[i:i + 1], xdot[i:i + 1]
+            else:
+                J, a, xdot = J[rows], a[rows], xdot[rows]
+        if active == 1:
+            delta, Q_new = _scalar_level(J[0], float(a[0]), float(xdot[0]), Q, rho, reg, n)
         else:
-            X = J @ Q
-            X_pinv_I, X_pinv_Q = _pinv_pair(X, a, Q, reg)
-            delta = Q @ (X_pinv_I @ (X @ (X_pinv_Q @ e)))
+            full = bool(a.min() == 1.0)
+            out = _undamped_level(J, a, xdot, full, Q, rho, reg, n)
+            if out is None:
+                out = _general_level(J, a, xdot, full, Q, rho, reg, n)
+            delta, Q_new = out
         scale = 1.0
-        if priority and not _no_saturation_needed(rho, delta, limits):
+        new_rho = rho + delta
+        if priority and not (np.abs(new_rho) <= limits).all():
             delta, scale = saturate_increment(rho, delta, limits)
-        rho = rho + delta
-        P = X_pinv_I @ X
-        if Q is None:
-            Q = -P
-            Q.flat[:: n + 1] += 1.0  # I - X^# X
-        else:
-            Q = Q - Q @ P
+            new_rho = rho + delta
+        rho = new_rho
+        Q = Q_new
         results.append(LevelResult(delta, scale))
     if params.saturation == "uniform" and limits is not None:
         ratio = np.max(np.abs(rho) / limits, initial=0.0)

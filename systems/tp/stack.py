@@ -84,29 +84,34 @@ class TaskStack:
         (the others with them); if the command is then not finite, every task is evaluated
         again with the checks, so the error names the task and the offending value.
         """
-        if self._n_u is None:
+        n_u = self._n_u
+        if n_u is None:
             self.bind(state.robots, state.n_q, state.n_u)
+            n_u = state.n_u
         t = state.t if t is None else float(t)
         evaluations: dict[str, TaskEvaluation] = {}
         inputs: list[LevelInput] = []
         for level in self.levels:
             if len(level) == 1:
-                ev = level[0].evaluate_unchecked(state, t)
-                evaluations[level[0].name] = ev
+                task = level[0]
+                ev = task.evaluate_unchecked(state, t)
+                evaluations[task.name] = ev
                 inputs.append(LevelInput(ev.J, ev.activation, ev.reference))
                 continue
             evs = []
+            active = False
             for task in level:
                 ev = task.evaluate_unchecked(state, t)
                 evaluations[task.name] = ev
                 evs.append(ev)
-            if not any(e.activation.any() for e in evs):  # e.g. inequality tasks at rest
+                active = active or bool(ev.activation.any())
+            if not active:  # e.g. inequality tasks at rest (or an empty level)
                 inputs.append(_INACTIVE)  # the solver skips a level without active rows
-            elif evs:
-                inputs.append(LevelInput(np.vstack([e.J for e in evs]),
+            else:
+                inputs.append(LevelInput(np.concatenate([e.J for e in evs]),
                                          np.concatenate([e.activation for e in evs]),
                                          np.concatenate([e.reference for e in evs])))
-        result = solve_stack(inputs, state.n_u, self.params, validate=False)
+        result = solve_stack(inputs, n_u, self.params, validate=False)
         if not math.isfinite(result.u.sum()):
             for task in self.tasks:
                 task.evaluate(state, t)  # raises ValueError naming the task and the value

@@ -49,6 +49,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.linalg import lapack as _lapack
 
 from ura.systems.trajectories.quaternion import quat_from_rpy, quat_log
 
@@ -121,6 +122,28 @@ def _ones(m: int) -> np.ndarray:
         ones = _ONES[m] = np.ones(m)
         ones.flags.writeable = False
     return ones
+
+
+_ZEROS: dict[int, np.ndarray] = {}
+
+
+def _zeros(m: int) -> np.ndarray:
+    """A read-only (m,) array of zeros, shared (like :func:`_ones`)."""
+    zeros = _ZEROS.get(m)
+    if zeros is None:
+        zeros = _ZEROS[m] = np.zeros(m)
+        zeros.flags.writeable = False
+    return zeros
+
+
+_ZERO_ROWS: dict[int, np.ndarray] = {}
+
+
+def _frozen(arr: np.ndarray) -> np.ndarray:
+    """A read-only copy: parameters that evaluations cache (replace them, do not edit them)."""
+    out = np.array(arr, dtype=float)
+    out.flags.writeable = False
+    return out
 
 
 def _positive(task: str, what: str, value: ArrayLike, size: int | None = None) -> np.ndarray:
@@ -284,6 +307,25 @@ def quaternion_error_matrix(r: ArrayLike) -> np.ndarray:
     return np.array([[-r1, r0, -r3, r2], [-r2, r3, r0, -r1], [-r3, -r2, r1, r0]])
 
 
+def _error_quaternion(a: Sequence[float], b: Sequence[float]
+                      ) -> tuple[float, float, float, float]:
+    """q_des ⊗ q* (Hamilton product, plain floats) for wxyz quaternions a = q_des, b = q."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    bx, by, bz = -bx, -by, -bz  # q* (conjugate)
+    return (aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw)
+
+
+def _quaternion_error(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
+    """e_r of :func:`orientation_error` ("quaternion") on plain floats."""
+    dw, dx, dy, dz = _error_quaternion(a, b)
+    k = 2.0 if dw >= 0.0 else -2.0
+    return k * dx, k * dy, k * dz
+
+
 def orientation_error(q_des: ArrayLike, q: ArrayLike, method: str = "quaternion") -> np.ndarray:
     """Orientation error e_r (3,) [rad] in the world frame, pointing from q towards q_des.
 
@@ -294,13 +336,9 @@ def orientation_error(q_des: ArrayLike, q: ArrayLike, method: str = "quaternion"
     thesis' K_r / Δt; the sign follows the error convention x* - x of Eq. 4.47.
     "log": the exact rotation vector Log(q_des ⊗ q⁻¹) (Eq. 4.43), |e_r| = θ.
     """
-    aw, ax, ay, az = np.asarray(q_des, dtype=float).tolist()  # plain floats: 4-vectors
-    bw, bx, by, bz = np.asarray(q, dtype=float).tolist()
-    bx, by, bz = -bx, -by, -bz  # q* (conjugate)
-    dw = aw * bw - ax * bx - ay * by - az * bz  # Hamilton product q_des ⊗ q*
-    dx = aw * bx + ax * bw + ay * bz - az * by
-    dy = aw * by - ax * bz + ay * bw + az * bx
-    dz = aw * bz + ax * by - ay * bx + az * bw
+    a = np.asarray(q_des, dtype=float).tolist()  # plain floats: 4-vectors
+    b = np.asarray(q, dtype=float).tolist()
+    dw, dx, dy, dz = _error_quaternion(a, b)
     if method == "quaternion":
         k = 2.0 if dw >= 0.0 else -2.0
         return np.array([k * dx, k * dy, k * dz])
@@ -357,11 +395,6 @@ def _unit_quaternion(task: str, what: str, value: ArrayLike) -> np.ndarray:
     return arr / norm
 
 
-def _cap(x: np.ndarray, limit: float) -> np.ndarray:
-    n = float(np.linalg.norm(x))
-    return x * (limit / n) if n > limit else x
-
-
 class EndEffectorTask(_CachedTask):
     """End-effector pose tracking of one or many robots (Sec. 4.4.1, Eq. 4.46-4.49), equality.
 
@@ -402,6 +435,7 @@ class EndEffectorTask(_CachedTask):
                              "frames (need one per frame)")
         self.gains = gains or EndEffectorGains()
         self.gains.validate(name)
+        self._port_keys = [(f"{f}.p_WE", f"{f}.q_WE", f"{f}.V_WE") for f in self._frames]
         self._sources: list[Callable[[float], _Pose] | None] = []
         self._port_values: list[_Pose | None] = []
         for i, ref in enumerate(refs):
@@ -460,16 +494,33 @@ class EndEffectorTask(_CachedTask):
         for i, (frame, src) in enumerate(zip(self._frames, self._sources, strict=True)):
             if src is not None:
                 continue
+            keys = self._port_keys[i]
             try:
-                p, q, V = (values[f"{frame}.{s}"] for s in ("p_WE", "q_WE", "V_WE"))
+                p, q, V = values[keys[0]], values[keys[1]], values[keys[2]]
             except KeyError as exc:
                 raise ValueError(f"task '{self.name}': missing input {exc} for frame "
                                  f"'{frame}'") from None
-            what = f"port reference of frame '{frame}'"
-            V = _finite(self.name, f"{what}: V_WE", V, (6,))
-            self._port_values[i] = _Pose(_finite(self.name, f"{what}: p_WE", p, (3,)),
-                                         _unit_quaternion(self.name, f"{what}: q_WE", q),
-                                         V[3:], V[:3])
+            pose = self._fast_port_pose(p, q, V)
+            if pose is None:  # not plain float arrays, or a value to reject: the full checks
+                what = f"port reference of frame '{frame}'"
+                V = _finite(self.name, f"{what}: V_WE", V, (6,))
+                pose = _Pose(_finite(self.name, f"{what}: p_WE", p, (3,)),
+                             _unit_quaternion(self.name, f"{what}: q_WE", q), V[3:], V[:3])
+            self._port_values[i] = pose
+
+    @staticmethod
+    def _fast_port_pose(p: Any, q: Any, V: Any) -> "_Pose | None":
+        """The port pose when p (3,), q (4,), V (6,) are finite float arrays and q is a unit
+        quaternion to 1e-2 (what :meth:`set_inputs`'s checks accept), else None."""
+        if not (type(p) is np.ndarray and type(q) is np.ndarray and type(V) is np.ndarray
+                and p.dtype == float and q.dtype == float and V.dtype == float
+                and p.shape == (3,) and q.shape == (4,) and V.shape == (6,)):
+            return None
+        w, x, y, z = q.tolist()
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        if not (abs(norm - 1.0) <= 1e-2 and math.isfinite(sum(p.tolist()) + sum(V.tolist()))):
+            return None
+        return _Pose(p, q / norm, V[3:], V[:3])
 
     def _reference_pose(self, i: int, t: float) -> _Pose:
         src = self._sources[i]
@@ -482,23 +533,45 @@ class EndEffectorTask(_CachedTask):
         return value
 
     def _compute(self, state: TPState, t: float) -> TaskEvaluation:
+        # plain floats per frame (3- and 4-vectors: cheaper than numpy calls), one array each
         g = self.gains
-        J, ref, err = [], [], []
+        kp, kr = g.kp, g.kr
+        cap_p, cap_r = g.max_linear_speed, g.max_angular_speed
+        quaternion = g.orientation_error == "quaternion"
+        frames = state.frames
+        Js, ref, err = [], [], []
         for i, key in enumerate(self._frames):
-            f = state.frame(key, self.name)
+            f = frames[key] if key in frames else state.frame(key, self.name)
             r = self._reference_pose(i, t)
-            e_p = r.p - f.p_WF
-            e_r = orientation_error(r.q, f.q_WF, g.orientation_error)
-            J.append(f.J)
-            fb_p, fb_r = g.kp * e_p, g.kr * e_r
-            if g.max_linear_speed < math.inf:
-                fb_p = _cap(fb_p, g.max_linear_speed)
-            if g.max_angular_speed < math.inf:
-                fb_r = _cap(fb_r, g.max_angular_speed)
-            ref += (r.v + fb_p, r.w + fb_r)
-            err += (e_p, e_r)
-        return TaskEvaluation(J[0] if len(J) == 1 else np.vstack(J), _ones(self.dim),
-                              np.concatenate(ref), np.concatenate(err))
+            px, py, pz = f.p_WF.tolist()
+            rx, ry, rz = r.p.tolist()
+            ex, ey, ez = rx - px, ry - py, rz - pz
+            if quaternion:
+                wx, wy, wz = _quaternion_error(r.q.tolist(), f.q_WF.tolist())
+            else:
+                wx, wy, wz = orientation_error(r.q, f.q_WF, g.orientation_error).tolist()
+            fx, fy, fz = kp * ex, kp * ey, kp * ez
+            gx, gy, gz = kr * wx, kr * wy, kr * wz
+            if cap_p < math.inf:
+                fx, fy, fz = _cap3(fx, fy, fz, cap_p)
+            if cap_r < math.inf:
+                gx, gy, gz = _cap3(gx, gy, gz, cap_r)
+            vx, vy, vz = r.v.tolist()
+            ox, oy, oz = r.w.tolist()
+            ref += (vx + fx, vy + fy, vz + fz, ox + gx, oy + gy, oz + gz)
+            err += (ex, ey, ez, wx, wy, wz)
+            Js.append(f.J)
+        return TaskEvaluation(Js[0] if len(Js) == 1 else np.concatenate(Js),
+                              _ones(self.dim), np.array(ref), np.array(err))
+
+
+def _cap3(x: float, y: float, z: float, limit: float) -> tuple[float, float, float]:
+    """(x, y, z) scaled to norm ``limit`` if longer (plain floats)."""
+    n = math.sqrt(x * x + y * y + z * z)
+    if n > limit:
+        k = limit / n
+        return x * k, y * k, z * k
+    return x, y, z
 
 
 # ============================================================================ joint tasks
@@ -517,6 +590,7 @@ class _RobotJointTask(_CachedTask):
         self.robot = robot
         self._n = num_joints
         self._layout: RobotLayout | None = None
+        self._slice = slice(0, 0)
 
     @property
     def dim(self) -> int:
@@ -535,13 +609,18 @@ class _RobotJointTask(_CachedTask):
                              f"'{self.robot}' has {layout.num_joints} {list(layout.joint_names)}")
         self._n = layout.num_joints
         self._layout = layout
+        self._slice = layout.q_slice
 
     def _rows(self, state: TPState) -> tuple[RobotLayout, np.ndarray, np.ndarray]:
-        layout = self._layout or state.robot(self.robot, self.name)
-        if self._n is None:
-            self._n = layout.num_joints
-        sl = layout.q_slice
-        return layout, state.q[sl], state.G[sl, :]
+        layout = self._layout
+        if layout is None:
+            layout = state.robot(self.robot, self.name)
+            if self._n is None:
+                self._n = layout.num_joints
+            sl = layout.q_slice
+        else:
+            sl = self._slice
+        return layout, state.q[sl], state.G[sl]
 
 
 @dc.dataclass
@@ -672,6 +751,8 @@ class JointLimitTask(_RobotJointTask):
     error output: x̃ (n,) [rad or m] (without K).
     ``JointLimitTask.from_gains(name, robot, lower, upper, JointLimitGains(...))`` builds one
     from the dataclass.
+    ``lower``, ``upper``, ``margin_lower``, ``margin_upper`` and ``gain`` are read-only copies
+    (the evaluation keeps their band edges as plain floats): assign new arrays to change them.
     """
 
     kind = INEQUALITY
@@ -695,11 +776,13 @@ class JointLimitTask(_RobotJointTask):
             raise ValueError(f"task '{name}': joint limits contain NaN: {lo}, {hi}")
         n = lo.size
         super().__init__(name, robot, n)
-        self.lower, self.upper = lo, hi
+        self.lower, self.upper = _frozen(lo), _frozen(hi)
         self.margin_lower = _positive(name, "margin_lower", margin_lower, n)
         self.margin_upper = _positive(name, "margin_upper",
                                       margin_lower if margin_upper is None else margin_upper, n)
-        self.gain = _positive(name, "gain", gain, n)
+        self.gain = _frozen(_positive(name, "gain", gain, n))
+        self.margin_lower = _frozen(self.margin_lower)
+        self.margin_upper = _frozen(self.margin_upper)
         band_lo = self.lower + self.margin_lower
         band_hi = self.upper - self.margin_upper
         bad = np.flatnonzero(band_lo > band_hi)
@@ -707,6 +790,23 @@ class JointLimitTask(_RobotJointTask):
             j = int(bad[0])
             raise ValueError(f"task '{name}': joint {j}: lower + margin ({band_lo[j]:.4g}) "
                              f"exceeds upper - margin ({band_hi[j]:.4g})")
+        self._bands: tuple = ()
+
+    def _band_rows(self) -> tuple:
+        """Per joint (q⁻ + Δq⁻, q⁺ - Δq⁺, q⁻, Δq⁻, Δq⁺, K_j) as plain floats, rebuilt if one of
+        the (read-only) parameter arrays has been replaced."""
+        cached = self._bands
+        if cached:
+            p = cached[0]
+            if (p[0] is self.lower and p[1] is self.upper and p[2] is self.margin_lower
+                    and p[3] is self.margin_upper and p[4] is self.gain):
+                return cached[1]
+        params = (self.lower, self.upper, self.margin_lower, self.margin_upper, self.gain)
+        lo, hi, d_lo, d_hi, gain = (np.asarray(a, dtype=float) for a in params)
+        rows = tuple(zip((lo + d_lo).tolist(), (hi - d_hi).tolist(), lo.tolist(),
+                         d_lo.tolist(), d_hi.tolist(), gain.tolist(), strict=True))
+        cached = self._bands = (params, rows)
+        return cached[1]
 
     def distance_to_band(self, q: ArrayLike) -> np.ndarray:
         """x̃ of Eq. 4.67 without the gain (n,)."""
@@ -717,14 +817,52 @@ class JointLimitTask(_RobotJointTask):
 
     def _compute(self, state: TPState, t: float) -> TaskEvaluation:
         _, q, G = self._rows(state)
-        if ((q >= self.lower + self.margin_lower) & (q <= self.upper - self.margin_upper)).all():
-            # every joint outside both bands (the usual case): a = 0 and x̃ = 0 exactly
-            a, ref, e = np.zeros((3, q.shape[0]))
-            return TaskEvaluation(G, a, ref, e)
-        a = joint_limit_activation(q, self.lower, self.upper, self.margin_lower,
-                                   self.margin_upper)
-        e = self.distance_to_band(q)
-        return TaskEvaluation(G, a, self.gain * e, e)
+        rows = self._band_rows()
+        qs = q.tolist()
+        if len(qs) != len(rows):
+            raise ValueError(f"task '{self.name}': {len(qs)} joint positions for {len(rows)} "
+                             "limits")
+        # per joint on plain floats (n small): Eq. 4.66 as ``joint_limit_activation``, x̃ of
+        # Eq. 4.67 as ``distance_to_band``; a joint outside both bands has a = 0 and x̃ = 0
+        a: list[float] | None = None
+        for j, (qj, (b_lo, b_hi, lo, d_lo, d_hi, k)) in enumerate(zip(qs, rows, strict=True)):
+            if b_lo <= qj <= b_hi:
+                continue
+            if qj != qj:  # NaN: let the array function raise its error
+                joint_limit_activation(q, self.lower, self.upper, self.margin_lower,
+                                       self.margin_upper)
+            if a is None:
+                a, ref, e = [0.0] * len(qs), [0.0] * len(qs), [0.0] * len(qs)
+            tau_hi = min(max((qj - b_hi) / d_hi, 0.0), 1.0)
+            tau_lo = min(max((qj - lo) / d_lo, 0.0), 1.0)
+            a[j] = max(0.5 * (1.0 - math.cos(math.pi * tau_hi)),
+                       0.5 * (1.0 + math.cos(math.pi * tau_lo)))
+            ej = b_hi - qj if qj > b_hi else b_lo - qj
+            e[j], ref[j] = ej, k * ej
+        if a is None:  # every joint outside both bands (the usual case)
+            zeros = _zeros(len(qs))
+            return TaskEvaluation(G, zeros, zeros, zeros)
+        return TaskEvaluation(G, np.array(a), np.array(ref), np.array(e))
+
+
+def _sigma_min_above(J: np.ndarray, bound: float) -> float | None:
+    """σ_min of J (m, n) if it is clearly above ``bound`` (then the singularity task is
+    inactive, a = 0, and neither the singular vectors nor the gradient are needed), else None.
+
+    σ_min² is the smallest eigenvalue of J Jᵀ (m <= n) or Jᵀ J, from LAPACK's symmetric
+    eigenvalue routine without vectors (cheaper than an SVD); its absolute error is a few ε |J|²,
+    so √ of it has a relative error of a few ε (|J| / σ)², far below the 1e-6 margin asked
+    above ``bound`` (where that margin is not met, the caller takes the SVD).
+    """
+    m, n = J.shape
+    M = J @ J.T if m <= n else J.T @ J
+    w, _, info = _lapack.dsyevd(M, compute_v=0, lower=0)
+    if info != 0 or not w.shape[0]:  # pragma: no cover - LAPACK did not converge
+        return None
+    lam = float(w[0])  # ascending
+    if not lam > (bound * (1.0 + 1e-6)) ** 2:
+        return None
+    return math.sqrt(lam)
 
 
 @dc.dataclass
@@ -755,7 +893,9 @@ class SingularityAvoidanceTask(_CachedTask):
     sign is arbitrary in an SVD, and x only changes along ∂x/∂q = [u_rᵀ (∂J/∂q_k) v_r]_k, so the
     gradient is used: it makes σ̇_min = J_SA q̇ hold to first order, whatever the SVD's signs.
     Where the task is inactive (a = 0) its row has no effect on the solution (A J = 0), and the
-    evaluation's J is returned as zeros without computing the gradient (``measure`` gives it).
+    evaluation's J is returned as zeros without computing the gradient (``measure`` gives it);
+    when σ_min is clearly above σ_th⁺ it comes from the eigenvalues of J Jᵀ instead of an SVD
+    (the same value to rounding, :func:`_sigma_min_above`).
     error output: x* - x (1,).
     """
 
@@ -775,6 +915,7 @@ class SingularityAvoidanceTask(_CachedTask):
         if g.measure not in ("sigma_min", "manipulability"):
             raise ValueError(f"task '{name}': SingularityGains.measure must be 'sigma_min' or "
                              f"'manipulability', got {g.measure!r}")
+        self._slice: slice | None = None
         self.target = g.sigma_upper if math.isnan(g.target) else float(g.target)
         if not math.isfinite(self.target):
             raise ValueError(f"task '{name}': SingularityGains.target must be finite, got "
@@ -794,16 +935,25 @@ class SingularityAvoidanceTask(_CachedTask):
             return sigma_min_serial(J_robot)
         return manipulability(J_robot, jacobian_hessian(J_robot))
 
+    def bind(self, robots: Mapping[str, RobotLayout], n_q: int, n_u: int) -> None:
+        layout = robots.get(self.robot)
+        self._slice = None if layout is None else layout.q_slice  # else: KeyError when used
+
     def _compute(self, state: TPState, t: float) -> TaskEvaluation:
-        layout = state.robot(self.robot, self.name)
-        sl = layout.q_slice
-        f = state.frame(self.frame, self.name)
+        sl = self._slice
+        if sl is None or self.robot not in state.robots:
+            sl = state.robot(self.robot, self.name).q_slice
+        frames = state.frames
+        f = frames[self.frame] if self.frame in frames else state.frame(self.frame, self.name)
         g = self.gains
         J_robot = f.J_q[:, sl]
         if g.measure == "sigma_min":
-            # σ_min first (one SVD, shared with the gradient); the gradient only when active
-            U, S, Vt = thin_svd(np.ascontiguousarray(J_robot))
-            x, grad = float(S[-1]), None
+            x = _sigma_min_above(J_robot, g.sigma_upper)
+            grad = None
+            if x is None:
+                # σ_min (one SVD, shared with the gradient); the gradient only when active
+                U, S, Vt = thin_svd(np.ascontiguousarray(J_robot))
+                x = float(S[-1])
         else:
             x, grad = self.measure(J_robot)
         if not math.isfinite(x):
@@ -816,7 +966,11 @@ class SingularityAvoidanceTask(_CachedTask):
             if grad is None:
                 grad = sigma_min_gradient(J_robot, U[:, -1], Vt[-1])
             J = (grad @ state.G[sl, :])[None, :]
-        else:  # inactive: the row has no effect (A J = 0), so the gradient is not needed
-            J = np.zeros((1, state.n_u))
-        a_, ref, err = np.array([[a], [g.gain * e], [e]])
-        return TaskEvaluation(J, a_, ref, err)
+            return TaskEvaluation(J, np.array([a]), np.array([g.gain * e]), np.array([e]))
+        # inactive: the row has no effect (A J = 0), so the gradient is not needed
+        n_u = state.G.shape[1]
+        J = _ZERO_ROWS.get(n_u)
+        if J is None:
+            J = _ZERO_ROWS[n_u] = np.zeros((1, n_u))
+            J.flags.writeable = False
+        return TaskEvaluation(J, _zeros(1), np.array([g.gain * e]), np.array([e]))
