@@ -371,7 +371,12 @@ def build_climber_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     sensors = builder.AddNamedSystem("sensors", ClimberSensors(
         xi, xu, n_q, len(act_joints), current, spec.imu_noise, spec.seed))
     seq = builder.AddNamedSystem("sequencer", ClimberSequencer(
-        climb_config(spec), ClimberModel(), period=period, move_ticks=2,
+        # the thesis's warm start (previous success + layer shift), not the hole locator: in
+        # the plant the frame tilts 1-4 deg while a leg is unclamped (the remaining plugs sit
+        # near the column centre), which moves the hole the leg sees; the locator's fixed-frame
+        # model does not hold there yet
+        dc.replace(climb_config(spec), locate=False), ClimberModel(), period=period,
+        move_ticks=2,
         threshold_mA=current.threshold, per_leg=True,
         settle_ticks=int(math.ceil(spec.level_settle_s / period))))
 

@@ -63,6 +63,10 @@ def test_two_levels_over_five_ptys(boards, tmp_path) -> None:
     assert summary["levels_climbed"] == 2
     assert set(summary["attempts"]) == {f"{lv}:{lg}" for lv in (1, 2) for lg in (1, 2, 3, 4)}
     assert summary["success_rate"] == 1.0
+    # the stepwise insertion stops within one short step of the threshold: never near the
+    # 200 mA critical limit; every hole found well within the 25-attempt budget
+    assert summary["force_limit_exceeded"] == 0 and summary["max_current_mA"] < 175.0
+    assert max(summary["attempts"].values()) <= 8, summary["attempts"]
     assert max(abs(v) for v in summary["final_tilt_deg"]) <= 0.1 + 1e-9
     # every board saw numbered, checksummed lines; leg boards clamped their own leg
     for name, e in emus.items():
@@ -128,6 +132,7 @@ def test_board_fault_stops_every_board_and_resumes(boards, tmp_path, fault) -> N
                               host_config=HostConfig(poll_s=0.005),
                               resume_from=tmp_path / "climber_state.json")
     assert s2["done"] and s2["fault"] is None, s2
+    assert s2["force_limit_exceeded"] == 0 and max(s2["attempts"].values()) <= 8, s2
 
 
 def test_hole_not_found_and_tilt_faults(boards, tmp_path) -> None:

@@ -27,7 +27,7 @@ def _anchor_first_level(seq: ClimbSequencer) -> list:
 
 
 def test_first_level_and_one_leg_cycle_exact_gcode():
-    seq = ClimbSequencer(ClimbConfig(layer_shift=(0.0, 0.0)))
+    seq = ClimbSequencer(ClimbConfig(layer_shift=(0.0, 0.0), locate=False))
     out = _anchor_first_level(seq)
     setup = [("frame", "G90")] + [x for i in range(1, 5)
                                   for x in ((f"leg{i}", "G90"), (f"leg{i}", "M17 X Y Z"))]

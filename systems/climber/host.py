@@ -4,11 +4,16 @@ sent through :class:`ura.systems.hardware.marlin.MarlinBoard` (line numbers, che
 resends, timeouts).
 
 Per transition: the lines go to their boards in order; a motion phase ends when every board
-that got lines answers ``M400`` (its planner is empty); an insertion move is watched every
-``poll_s`` [s]: ``M114`` gives the actual X (stepper counts), the sensors the current proxy;
-above the threshold the host quick-stops the axis (M410) and reports the attempt failed; X at
-the target without an over-threshold sample is an insertion. While levelling, the sensors'
-accelerometer frame goes to the sequencer.
+that got lines answers ``M400`` (its planner is empty). An insertion is run stepwise
+(:attr:`HostConfig.insertion`): short moves to fixed X set-points, each to a standstill, then
+``M114`` (the actual X from the stepper counts) and a current-proxy sample; coarse steps where
+the plug cannot touch, 0.1 mm steps from the wall face to the cone's full engagement (the
+"slow feed near the expected depth"). Above the threshold the attempt ends there (the axis is
+already still; the sequencer's M410 and retract follow); the target reached without an
+over-threshold sample is an insertion. The outcome is a function of positions only, not of
+the link's or the host's timing (the thesis's continuous move polled every ``poll_s`` is
+``insertion="continuous"``). While levelling, the sensors' accelerometer frame goes to the
+sequencer.
 
 Faults: a board that answers ``Error:``, stops answering (no ``ok`` within the link's
 timeout) or asks for resends without end (``max_resends``), a hole not found within
@@ -43,6 +48,7 @@ from ura.systems.hardware.marlin import (
     MarlinTimeoutError,
 )
 
+from . import gcode
 from .robot import BOARDS
 from .sequencer import ClimbSequencer
 
@@ -67,6 +73,21 @@ class HostConfig:
         max_resends: resend requests of one board within one transition before it counts
             as "resends forever" (a fault).
         max_events: transitions before giving up (a guard against a livelock).
+        insertion: "stepwise" (default): the insertion stroke is a sequence of short moves,
+            each run to a standstill (``M400``) before ``M114`` and the current sample, so the
+            samples are taken at fixed X positions: ``coarse_step_m`` apart where the plug
+            cannot touch the wall, ``fine_step_m`` apart in ``fine_zone_m`` (the plug's tip at
+            the face to the cone's full engagement, absolute leg X [m]). The outcome (peak,
+            depth, inserted) does not depend on the host's or the boards' timing, and the
+            overshoot past the threshold is bounded by one fine step on the stiffest contact
+            (steps sized so that the next sample stays under ``threshold + overshoot_mA``
+            at ``max_slope_mA_per_m``, the 300 N/mm wall face: ~165 mA, far from the 200 mA
+            critical limit). The search is told the crossing depth (interpolated) and
+            :meth:`equivalent_peak`.
+            "continuous": the thesis's single ``G1`` at the insertion feed, polled every
+            ``poll_s`` [s] of wall time and quick-stopped (M410) over the threshold (the
+            samples, hence the peak and the stop depth, depend on the link's latency; at a
+            scaled emulator clock a poll can come millimetres late).
     """
 
     poll_s: float = 0.01
@@ -74,6 +95,59 @@ class HostConfig:
     move_timeout_s: float = 60.0
     max_resends: int = 20
     max_events: int = 20000
+    insertion: str = "stepwise"
+    fine_zone_m: tuple[float, float] = (0.0045, 0.0135)
+    fine_step_m: float = 1.0e-4
+    max_fine_step_m: float = 3.0e-4
+    coarse_step_m: float = 2.0e-3
+    overshoot_mA: float = 15.0
+    max_slope_mA_per_m: float = 9.0e4
+    stop_travel_m: float = 1.2e-4
+
+    def __post_init__(self) -> None:
+        if self.insertion not in ("stepwise", "continuous"):
+            raise ValueError(f"insertion must be 'stepwise' or 'continuous', got "
+                             f"{self.insertion!r}")
+        if not (0.0 < self.fine_step_m <= self.max_fine_step_m <= self.coarse_step_m):
+            raise ValueError("need 0 < fine_step_m <= max_fine_step_m <= coarse_step_m")
+
+    def next_x(self, x: float, current_mA: float, target_m: float) -> float:
+        """[m] next X set-point of a stepwise insertion after a sample ``current_mA`` at ``x``:
+        coarse steps outside ``fine_zone_m`` (the plug cannot touch there), inside it the
+        largest step that keeps the next sample under ``threshold + overshoot`` on the
+        stiffest contact (``max_slope``), within [fine_step, max_fine_step]; the zone's
+        edges and the target are always visited."""
+        a, b = (min(max(v, 0.0), target_m) for v in self.fine_zone_m)
+        if x < a - 1e-9:
+            step = self.coarse_step_m
+            nxt = min(x + step, a)
+        elif x < b - 1e-9:
+            margin = self.threshold_mA + self.overshoot_mA - current_mA
+            step = min(max(margin / self.max_slope_mA_per_m, self.fine_step_m),
+                       self.max_fine_step_m)
+            nxt = min(x + step, b)
+        else:
+            nxt = x + self.coarse_step_m
+        return float(min(round(nxt, 7), target_m))
+
+    def equivalent_peak(self, xs: list[float], cur: list[float]) -> float:
+        """[mA] the peak a continuous insertion would show: the threshold plus the contact's
+        current slope (the last two samples) times ``stop_travel_m`` (the host's stop
+        latency at the insertion feed), so the search's force term does not depend on where
+        the steps fell. Used for the cost; the records keep the real samples."""
+        if len(cur) < 2 or xs[-1] <= xs[-2]:
+            return cur[-1]
+        slope = max(0.0, (cur[-1] - cur[-2]) / (xs[-1] - xs[-2]))
+        return float(min(max(self.threshold_mA + slope * self.stop_travel_m,
+                             self.threshold_mA), max(cur[-1], self.threshold_mA)))
+
+    @staticmethod
+    def crossing(xs: list[float], cur: list[float], threshold: float) -> float:
+        """[m] X where the current crossed ``threshold`` (linear between the last samples)."""
+        if len(cur) < 2 or cur[-1] <= cur[-2]:
+            return xs[-1]
+        s = (threshold - cur[-2]) / (cur[-1] - cur[-2])
+        return float(xs[-2] + min(max(s, 0.0), 1.0) * (xs[-1] - xs[-2]))
 
 
 @dataclass
@@ -179,6 +253,58 @@ class ClimberHost:
     # ------------------------------------------------------------------ phases
 
     def _insert(self) -> list[tuple[str, str]]:
+        if self.config.insertion == "continuous":
+            return self._insert_continuous()
+        return self._insert_stepwise()
+
+    def _insert_stepwise(self) -> list[tuple[str, str]]:
+        """The insertion as short moves to fixed X set-points (see :class:`HostConfig`)."""
+        st, cfg = self.seq.state, self.seq.config
+        leg = self.seq.active_leg
+        assert leg is not None
+        name = f"leg{leg}"
+        board = self.boards[name]
+        target = cfg.x_inserted
+        lg = self.seq.model.leg(leg)
+        limits = gcode.MoveLimits(travel_m={"X": lg.horizontal.travel})
+        standoff = target - cfg.search.depth_target
+        xs, cur = [], []
+        peak = -math.inf
+        resends0 = board.stats.resend_requests
+        hc = self.config
+        x_cmd = 0.0
+        while x_cmd < target - 1e-9:
+            x_cmd = hc.next_x(x_cmd, cur[-1] if cur else hc.threshold_mA - hc.overshoot_mA,
+                              target)
+            before = {b: (resends0 if b == name else self.boards[b].stats.resend_requests)
+                      for b in self.boards}
+            line = gcode.g1(x=float(x_cmd), feed_m_s=cfg.insert_feed, limits=limits)
+            self.record.lines.append((name, line))
+            cmds = [board.submit(line), board.submit("M400")]
+            m114 = board.submit("M114")
+            for c in cmds:
+                self._wait(name, c, before)
+            reply = self._wait(name, m114, before)
+            pos = next((p for p in map(MarlinPosition.parse, reply) if p is not None), None)
+            if pos is None:
+                raise MarlinError(f"board '{name}': unreadable M114 reply {reply!r}",
+                                  board=name, port=board.port)
+            x = pos.x_m if pos.counts is None else pos.counts["X"] / self._steps_x(board)
+            i = float(self.sensors.current_mA(leg, x, tuple(st.candidate), st.level))
+            xs.append(x)
+            cur.append(i)
+            peak = max(peak, i)
+            if not math.isfinite(i):
+                self.record.attempts.append((st.level, leg, False, peak, xs, cur))
+                return self.seq.on_insertion(i, False, max(0.0, x - standoff))
+            if i > hc.threshold_mA:
+                depth = max(0.0, hc.crossing(xs, cur, hc.threshold_mA) - standoff)
+                self.record.attempts.append((st.level, leg, False, peak, xs, cur))
+                return self.seq.on_insertion(hc.equivalent_peak(xs, cur), False, depth)
+        self.record.attempts.append((st.level, leg, True, peak, xs, cur))
+        return self.seq.on_insertion(peak, True, cfg.search.depth_target)
+
+    def _insert_continuous(self) -> list[tuple[str, str]]:
         st = self.seq.state
         leg = self.seq.active_leg
         assert leg is not None
@@ -225,6 +351,13 @@ class ClimberHost:
             level = seq.state.level
             self.record.level_start.setdefault(level, time.monotonic() - self._t0)
             try:
+                if seq.waiting_for == "insertion" and self.config.insertion == "stepwise":
+                    # the stepwise insertion replaces the sequencer's single insertion move
+                    name = f"leg{seq.active_leg}"
+                    self.record.lines.extend(
+                        (b, c) for b, c in lines if b == name and c.startswith("G1"))
+                    lines = [(b, c) for b, c in lines
+                             if not (b == name and c.startswith("G1"))]
                 self._send(lines)
                 touched = {b for b, _ in lines}
                 wait = seq.waiting_for

@@ -52,7 +52,7 @@ class EmulatedRig:
             leg: leg_insertion_models(structure, leg, np.asarray(placement)[leg - 1], current,
                                       seed) for leg in range(1, 5)}
         self.h0 = self.xy @ np.array([math.sin(tilt0[0]), math.sin(tilt0[1])])
-        self.rng = np.random.default_rng(seed + 17)
+        self.seed = int(seed)
         self._last: dict[int, tuple] = {}
 
     def current_mA(self, leg: int, x_m: float, candidate: tuple[float, float],
@@ -64,7 +64,15 @@ class EmulatedRig:
         force = k * max(0.0, x_m - x_c) if math.isfinite(x_c) else 0.0
         inside = max(0.0, x_m - cm.standoff)
         return float(cm.free_current + cm.friction_slope * inside + force / cm.force_per_mA
-                     + self.rng.normal(0.0, cm.noise))
+                     + cm.noise * self._noise(leg, level, candidate, x_m))
+
+    def _noise(self, leg: int, level: int, candidate: tuple[float, float], x_m: float) -> float:
+        """Standard normal sample that depends only on the seed, the leg, the level, the
+        candidate and X (to 0.01 mm): the same attempt gives the same current trace, however
+        many samples the host takes or when (CPU load, link latency)."""
+        key = (self.seed, 977, leg, level, *(int(round(v * 1e5)) for v in candidate),
+               int(round(x_m * 1e5)))
+        return float(np.random.default_rng([k & 0xFFFFFFFF for k in key]).normal())
 
     def heights(self) -> np.ndarray:
         """(4,) [m] frame heights at the legs from the emulated Z axes."""

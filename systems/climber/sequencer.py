@@ -48,7 +48,13 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from . import gcode
-from .insertion import AnchorSearch, HoleNotFound, SearchConfig, expected_layer_shift
+from .insertion import (
+    AnchorSearch,
+    HoleLocator,
+    HoleNotFound,
+    SearchConfig,
+    expected_layer_shift,
+)
 from .leveling import LevelingError, actuator_moves, leg_corrections, tilt_angles
 from .robot import BOARDS, ClimberModel, leg_board
 
@@ -94,6 +100,19 @@ class ClimbConfig:
         warm_start: start each level's search from the previous level's posterior (Sec.
             2.6, "the learned model is reused across subsequent layers"); False: every
             search starts cold (the no-reuse baseline of ``ura bench climber``).
+        locate: warm starts aim at the estimated centre of the next hole's fit region
+            (:class:`~ura.systems.climber.insertion.HoleLocator`: the hole's centre estimated
+            from every attempt of the previous level, not just the point that happened to
+            insert, which is often at the edge of the fit region) plus the mean hole's fit
+            centroid of the next level; False: the previous success moved by
+            ``layer_shift`` (the thesis's reuse).
+        share_level: share the level's offset across the legs of the same level: the
+            vertical offset of every hole already anchored at this level (from the previous
+            level's for a warm start, from nominal on a cold one) is averaged and added to
+            the next legs' prior (the WAAM layer-height drift is common to a level; the
+            frame's placement height to the first level). Needs ``locate``. Warm starts
+            only: there the legs' own placement errors cancel (o_k+1 - o_k), on a cold first
+            level they dominate (3 mm per leg against the level's 1 mm).
     """
 
     n_levels: int = 2
@@ -115,6 +134,8 @@ class ClimbConfig:
     seed: int = 0
     level_xy: tuple[tuple[float, float], ...] | None = None
     warm_start: bool = True
+    locate: bool = True
+    share_level: bool = True
 
     def __post_init__(self) -> None:
         if sorted(self.leg_order) != [1, 2, 3, 4]:
@@ -223,17 +244,83 @@ class ClimbSequencer:
             cfg = self.config
             seed = cfg.seed * 100 + level * 10 + leg
             stored = self.state.searches.get(key)
+            info = dict(stored.get("info", {})) if stored is not None else {}
             parent = f"{level - 1}:{leg}"
             if cfg.warm_start and level > 0 and parent in self.state.searches and (
                     stored is None or stored.get("warm")):
-                s = self.search(level - 1, leg).warm_started(self._shift, seed=seed)
+                if not info:
+                    info = self._warm_info(level, leg)
+                ps = self.search(level - 1, leg)
+                if "target" in info:
+                    s = ps.warm_started(seed=seed, target=tuple(info["target"]))
+                else:
+                    s = ps.warm_started(tuple(info.get("shift", self._shift)), seed=seed)
             else:
-                s = AnchorSearch(cfg.search, seed=seed)
+                if not info:
+                    info = {"centre": [0.0, 0.0]}
+                s = AnchorSearch(cfg.search, seed=seed, centre=tuple(info["centre"]))
             if stored is not None:
                 s = AnchorSearch.from_dict(stored, cfg.search, prior_mean=s.prior_mean)
+            s.info = info
             self._searches[key] = s
             self.state.searches[key] = s.to_dict(include_prior=False)
         return self._searches[key]
+
+    # ------------------------------------------------------------------ reuse of estimates
+
+    def _locator(self, level: int) -> HoleLocator:
+        if not hasattr(self, "_locators"):
+            self._locators: dict[int, HoleLocator] = {}
+        if level not in self._locators:
+            from .structure import StructureSpec
+
+            self._locators[level] = HoleLocator(StructureSpec(), level,
+                                                space=self.config.search.space)
+        return self._locators[level]
+
+    def hole_estimate(self, level: int, leg: int) -> np.ndarray | None:
+        """(2,) [m] estimated circle-centre offset of ``leg``'s hole at ``level`` (search
+        coordinates) from that search's attempts, or None (no search / nothing inserted)."""
+        key = f"{level}:{leg}"
+        if key not in self.state.searches or not self.config.locate:
+            return None
+        obs = self.search(level, leg).observations
+        return self._locator(level).estimate(obs)
+
+    def _level_dz(self, level: int, leg: int, cold: bool) -> float:
+        """[m] mean vertical offset of the holes already anchored at ``level`` by the other
+        legs: relative to their previous level's hole (warm) or to nominal (cold)."""
+        cfg = self.config
+        if not (cfg.locate and cfg.share_level):
+            return 0.0
+        dz = []
+        for other in cfg.leg_order:
+            if other == leg:
+                continue
+            key = f"{level}:{other}"
+            if key not in self.state.searches:
+                continue
+            here = self.hole_estimate(level, other)
+            if here is None:
+                continue
+            if cold:
+                dz.append(float(here[1]))
+                continue
+            prev = self.hole_estimate(level - 1, other) if level > 0 else None
+            if prev is not None:
+                dz.append(float(here[1] - prev[1]))
+        return float(np.mean(dz)) if dz else 0.0
+
+    def _warm_info(self, level: int, leg: int) -> dict:
+        """How the warm-started prior of (level, leg) is placed (see :class:`ClimbConfig`)."""
+        prev = self.hole_estimate(level - 1, leg)
+        if prev is None:
+            return {"shift": list(self._shift)}
+        pred = prev + np.array([0.0, self._level_dz(level, leg, cold=False)])
+        target = self._locator(level).target(pred)
+        sp = self.config.search.space
+        target = np.clip(target, [-sp.y_half, -sp.z_half], [sp.y_half, sp.z_half])
+        return {"target": [float(v) for v in target]}
 
     def attempts(self) -> dict[tuple[int, int], int]:
         """(level, leg) -> insertion attempts made."""
