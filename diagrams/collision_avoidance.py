@@ -29,7 +29,6 @@ from pydrake.perception import BaseField, Fields, PointCloud
 from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem, OutputPort
 from pydrake.systems.primitives import ConstantValueSource
 
-from ura.systems.perception import CloudFilterParams, ReflectionParams
 from ura.systems.rdf.system import RdfRobot
 from ura.systems.tp.collision import (
     CollisionAvoidanceGains,
@@ -167,11 +166,8 @@ def add_environment_cloud(builder: DiagramBuilder, station: Any, scenario: Scena
         return EnvironmentCloud(source.get_output_port(), plane=plane)
     camera = next(c for c in scenario.cameras if c.name == spec.camera)
     rdf_robots = [RdfRobot(r.name, r.rdf, r.X_WB) for r in task.robots]
-    f = spec.filter
+    params = dc.replace(spec.filter)
     try:
-        params = CloudFilterParams(f.voxel, f.crop_margin, f.sor_k, f.sor_std_ratio,
-                                   f.ror_radius, f.ror_min_neighbors, f.self_tolerance,
-                                   f.min_z)
         params.validate()
     except ValueError as exc:
         raise ScenarioError(f"perception '{name}'.filter: {exc}") from None
@@ -183,8 +179,7 @@ def add_environment_cloud(builder: DiagramBuilder, station: Any, scenario: Scena
     if r.clusters > 0 and not station.hardware:
         try:
             injector = builder.AddNamedSystem(f"{name}.reflections", ReflectionInjector(
-                rdf_robots, ReflectionParams(r.clusters, r.points, r.radius, r.max_offset,
-                                             list(r.links), r.seed), camera.period))
+                rdf_robots, dc.replace(r, links=list(r.links)), camera.period))
         except ValueError as exc:
             raise ScenarioError(f"perception '{name}'.reflections: {exc}") from None
         builder.Connect(cloud_port, injector.GetInputPort("point_cloud_W"))

@@ -22,7 +22,9 @@ cloud the CA task reads)::
 """
 
 import dataclasses as dc
-import math
+
+from ura.systems.perception.filters import CloudFilterParams
+from ura.systems.perception.reflections import ReflectionParams
 
 
 @dc.dataclass
@@ -62,32 +64,6 @@ class MovingObstacleSpec:
 
 
 @dc.dataclass
-class CloudFilterSpec:
-    """Camera pipeline settings (``ura.systems.perception.CloudFilterParams``), lengths in m."""
-
-    voxel: float = 0.01
-    crop_margin: float = 0.5
-    sor_k: int = 8
-    sor_std_ratio: float = 2.0
-    ror_radius: float = 0.03
-    ror_min_neighbors: int = 4
-    self_tolerance: float = 0.015
-    min_z: float = -math.inf
-
-
-@dc.dataclass
-class ReflectionSpec:
-    """Seeded spurious clusters near the robot (``ReflectionParams``); clusters 0: none."""
-
-    clusters: float = 0.0
-    points: int = 40
-    radius: float = 0.03
-    max_offset: float = 0.008
-    links: list[str] = dc.field(default_factory=list)
-    seed: int = 0
-
-
-@dc.dataclass
 class PlaneCloudSpec:
     """A static grid of points on a horizontal rectangle (e.g. the table top the dual-arm
     experiment's ECA watches): centre [m], size (x, y) [m], spacing [m]; size 0: none."""
@@ -105,6 +81,9 @@ class PerceptionSpec:
 
     name: str = "environment"
     camera: str = ""
-    filter: CloudFilterSpec = dc.field(default_factory=CloudFilterSpec)
-    reflections: ReflectionSpec = dc.field(default_factory=ReflectionSpec)
+    # the camera pipeline (crop box, SOR + ROR, RDF self filter), lengths in m
+    filter: CloudFilterParams = dc.field(default_factory=CloudFilterParams)
+    # seeded spurious clusters near the robot; clusters 0: none (simulation only)
+    reflections: ReflectionParams = dc.field(
+        default_factory=lambda: ReflectionParams(clusters=0.0))
     plane: PlaneCloudSpec = dc.field(default_factory=PlaneCloudSpec)

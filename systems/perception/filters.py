@@ -8,9 +8,9 @@ near the robot's zero level set (its own returns and the specular artefacts that
 :func:`filter_cloud` runs these steps and reports how many points each removed.
 
 Shapes: clouds are (P, 3) [m] in the world frame; masks are (P,) bool (True = keep).
+No ``from __future__ import annotations``: CloudFilterParams is a scenario section loaded by
+Drake's ``yaml_load_typed``, which needs real type objects.
 """
-
-from __future__ import annotations
 
 import dataclasses as dc
 from collections.abc import Sequence

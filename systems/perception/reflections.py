@@ -5,10 +5,9 @@ points "often projected near or even onto the robot surface". :class:`Reflection
 such clusters, seeded and reproducible per camera frame, so that the iso-surface filter of
 the camera pipeline has real work to do (and the tests can check it does it).
 
-Shapes: points (S, 3) [m] in the world frame.
+Shapes: points (S, 3) [m] in the world frame. No ``from __future__ import annotations``:
+ReflectionParams is a scenario section loaded by Drake's ``yaml_load_typed``.
 """
-
-from __future__ import annotations
 
 import dataclasses as dc
 from collections.abc import Sequence
