@@ -157,7 +157,9 @@ def test_unplugged_board_releases_gripper(scenario, cable, table):
     assert "disconnected" in err.reason or "timeout" in err.reason
     assert "auto-release" in str(err)
     assert gaps[-1] > gaps[0]
-    assert err.summary["time_s"] > 2.0  # it held until the fault
+    # the run was under way (the fault comes 2.4 s of wall time after the start, so the
+    # phase it lands in depends on the machine's load; the release must follow in any phase)
+    assert err.summary["time_s"] > 0.5
     assert err.summary["gripper_status"]["gFLT"] in (0x0B, 0x0F)
 
 

@@ -57,6 +57,8 @@ class _DriverState:
     written: tuple[int, ...] = ()
     transactions: int = 0
     max_tick_s: float = 0.0
+    comm_errors: int = 0  # consecutive failed transactions
+    comm_errors_total: int = 0
 
 
 class HandEModbusDriver(LeafSystem):
@@ -69,16 +71,21 @@ class HandEModbusDriver(LeafSystem):
     State: abstract (last status, fault, reason, the registers last written).
 
     Args: port (serial device or emulator pty); period [s]; activation_timeout [s];
-    timeout [s] per Modbus transaction; name for messages.
+    timeout [s] per Modbus transaction; name for messages; max_comm_errors: failed
+    transactions in a row (each retried on the next tick) that count as a lost link.
     """
 
     def __init__(self, port: str, period: float = 0.02, activation_timeout: float = 3.0,
-                 timeout: float = 0.05, name: str = "Hand-E") -> None:
+                 timeout: float = 0.05, name: str = "Hand-E", max_comm_errors: int = 3
+                 ) -> None:
         super().__init__()
         if not period > 0:
             raise ValueError(f"period must be > 0 [s], got {period!r}")
         self.port, self.name = port, name
         self._timeout, self._act_timeout = float(timeout), float(activation_timeout)
+        # a lost or garbled reply is retried on the next ticks (a stale reply is flushed);
+        # this many failures in a row mean the link is gone
+        self._max_comm_errors = int(max_comm_errors)
         self.gripper: HandEModbus | None = None
         self._cmd = self.DeclareVectorInputPort("command", 6)
         self._ext = self.DeclareVectorInputPort("fault", 1)
@@ -164,10 +171,18 @@ class HandEModbusDriver(LeafSystem):
             st = g.status()
             s.transactions += 1
             s.status = st.vector()
+            s.comm_errors = 0
             if s.fault == DRIVER_OK and st.major_fault:
                 self._release(s, DRIVER_GRIPPER, f"fault 0x{st.gFLT:02X} ({st.fault_text})")
         except (HandEFault, ValueError) as exc:
-            self._release(s, DRIVER_COMM, str(exc))
+            s.comm_errors += 1
+            s.comm_errors_total += 1
+            g.flush_input()
+            if s.comm_errors >= self._max_comm_errors:
+                self._release(s, DRIVER_COMM, f"{s.comm_errors} transactions in a row failed, "
+                              f"the last: {exc}")
+            elif s.written and s.fault == DRIVER_OK:
+                s.written = ()  # the write may not have arrived: send it again
         s.max_tick_s = max(s.max_tick_s, time.perf_counter() - t0)
         state.get_mutable_abstract_state(0).set_value(s)
 

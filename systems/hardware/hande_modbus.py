@@ -208,6 +208,14 @@ class HandEModbus:
         self._inst = inst
         self.last_command = HandECommand()
 
+    def flush_input(self) -> None:
+        """Drop bytes waiting on the line (a late reply to a timed-out request), so that they
+        are not read as the answer to the next one."""
+        try:
+            self._inst.serial.reset_input_buffer()
+        except (OSError, AttributeError):
+            pass
+
     def close(self) -> None:
         self._inst.serial.close()
 
