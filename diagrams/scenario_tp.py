@@ -178,8 +178,9 @@ class TaskPrioritySpec:
     # check_period) over the scenario duration and refuse references that it cannot follow:
     # end-effector position error above max_position_error [m], joint-task error above
     # max_joint_error [rad or m], or a joint leaving its limits.
-    # A run "completed" (metrics) when every end-effector waypoint was reached within this
-    # distance [m] before the next one was due, and the final error is below it.
+    # A run "completed" (metrics) when every end-effector pick/place waypoint (one held for a
+    # dwell; every waypoint if none is) was reached within this distance [m] before the next
+    # one was due, and the final error is below it.
     completion_tolerance: float = 0.02
     check_feasibility: bool = True
     check_period: float = 0.02

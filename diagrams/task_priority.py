@@ -959,7 +959,9 @@ def task_priority_metrics(controllers: Sequence[BuiltController], data: Logs) ->
 def _waypoints_reached(ctrl: BuiltController, bt: BuiltTask, q_all: np.ndarray,
                        t: np.ndarray) -> dict[str, list[bool]]:
     """Per EE frame: was each waypoint reached (error below the completion tolerance at some
-    instant between its time and the next waypoint's, or the end of the run)?"""
+    instant between its time and the next waypoint's, or the end of the run)? Approach
+    waypoints may be given way to (collision avoidance above the EE task); see
+    ``_collision_summary`` for what completion asks."""
     tol = ctrl.spec.completion_tolerance
     out = {}
     for i, key in enumerate(bt.frames):
@@ -1001,7 +1003,17 @@ def _collision_summary(ctrl: BuiltController, data: Logs, per_task: dict[str, An
             reached.update(_waypoints_reached(ctrl, bt, q_all, t))
     out["final_ee_error_m"] = max(finals) if finals else math.nan
     out["waypoints_reached"] = reached
-    out["completed"] = bool(all(all(v) for v in reached.values())
+    # a pick or place is a waypoint held for a while (the next waypoint repeats it); where a
+    # reference has such dwells, completion asks for those, else for every waypoint
+    tasks_ok = []
+    for bt in ctrl.tasks:
+        if bt.spec.type != "end_effector":
+            continue
+        for i, key in enumerate(bt.frames):
+            rows = [tuple(r) for r in bt.spec.cartesian_references[i].positions]
+            dwell = [k for k in range(len(rows) - 1) if rows[k] == rows[k + 1]]
+            tasks_ok.append(all(reached[key][k] for k in (dwell or range(len(rows)))))
+    out["completed"] = bool(all(tasks_ok)
                             and out["final_ee_error_m"] < ctrl.spec.completion_tolerance
                             and out["min_clearance_m"] > out["d_safe_m"])
     times = np.asarray(ctrl.system.step_times_s if ctrl.system else (), float) * 1e3
