@@ -240,7 +240,7 @@ class CollisionAvoidanceVisualizer(LeafSystem):
         self._spurious = self.DeclareAbstractInputPort("spurious_W", model)
         self._frame = 0
         self._visible: dict[str, str] = {}
-        for i, label in enumerate(task.row_labels):
+        for i in range(task.dim):
             path = f"{self.prefix}/arrows/{i}"
             # a normalised repulsion arrow (as in Fig. 4.15): shaft and a wider tip
             meshcat.SetObject(f"{path}/shaft", Cylinder(0.005, 0.8 * arrow_length),
@@ -250,7 +250,6 @@ class CollisionAvoidanceVisualizer(LeafSystem):
                               Rgba(1.0, 0.15, 0.6, 1.0))
             meshcat.SetTransform(f"{path}/tip", RigidTransform([0, 0, 0.9 * arrow_length]))
             meshcat.SetProperty(path, "visible", False)
-            del label
         self.DeclarePeriodicPublishEvent(self.period, 0.0, self._draw)
 
     def _read(self, port: Any, context: Context) -> np.ndarray:

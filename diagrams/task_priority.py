@@ -1256,26 +1256,22 @@ def _panels(ctrl: BuiltController, data: Logs) -> list[list[Callable[[Any], None
             c = 0
             for bt in ctrl.tasks:
                 act = data[f"{bt.task.name}.activation"][1:]
-                if bt.spec.type == "joint_limits":
-                    layout = ctrl.kinematics.layouts[bt.robots[0]]
+                if bt.spec.type in ("joint_limits", "collision_avoidance"):
+                    # one line per row that ever activates (joints for LA, links for CA)
+                    if bt.spec.type == "joint_limits":
+                        tag, rows = "LA", "all joints"
+                        names = ctrl.kinematics.layouts[bt.robots[0]].joint_names
+                    else:
+                        tag, rows = "CA", "all links"
+                        names = [_ca_row_name(_core(bt.task), k) for k in range(act.shape[1])]
                     shown = [k for k in range(act.shape[1]) if act[:, k].max() > 0.0]
                     for k in shown:
                         ax.plot(t[1:], act[:, k], color=_COLORS[c % 10], lw=1.2,
-                                label=f"LA {bt.task.name}: {layout.joint_names[k]}")
+                                label=f"{tag} {bt.task.name}: {names[k]}")
                         c += 1
                     if not shown:
                         ax.plot(t[1:], act.max(axis=1), color=_COLORS[c % 10], lw=1.2,
-                                label=f"LA {bt.task.name} (all joints)")
-                        c += 1
-                elif bt.spec.type == "collision_avoidance":
-                    shown = [k for k in range(act.shape[1]) if act[:, k].max() > 0.0]
-                    for k in shown:
-                        ax.plot(t[1:], act[:, k], color=_COLORS[c % 10], lw=1.2,
-                                label=f"CA {bt.task.name}: {_ca_row_name(_core(bt.task), k)}")
-                        c += 1
-                    if not shown:
-                        ax.plot(t[1:], act.max(axis=1), color=_COLORS[c % 10], lw=1.2,
-                                label=f"CA {bt.task.name} (all links)")
+                                label=f"{tag} {bt.task.name} ({rows})")
                         c += 1
                 else:
                     label = {"singularity": "SA", "end_effector": "EE",

@@ -224,8 +224,8 @@ class SelfCollisionMap:
 
     def pairs(self, robot: int) -> list[tuple[int, tuple[int, int]]]:
         """[(link a, (robot s, link b))] that robot ``robot``'s links watch."""
-        return [(a, other) for (mine, other), ok in self.allowed.items()
-                if ok and mine[0] == robot for a in [mine[1]]]
+        return [(mine[1], other) for (mine, other), ok in self.allowed.items()
+                if ok and mine[0] == robot]
 
 
 class CollisionAvoidanceTask(_CachedTask):
