@@ -22,7 +22,10 @@ Per Bernstein order N in {8, 12, 16} (those whose weights exist in models/rdf/):
 * CP compression (Sec. 3.3.11, Table 3.8): per rank, the relative field error (RMS of
   f_CP - f over RMS of f on the near-surface points) and the query speed-up over the full
   basis (target: rank 16 >= 2x faster with relative error < 1e-2, ``cp16_meets_target``;
-  ``cp_target_met_at_some_rank``: whether any rank below the error target is >= 2x).
+  ``cp_target_met_at_some_rank``: whether any rank below the error target is >= 2x). The
+  reported CP is fitted for the field (``RobotRdf.compress(rank=R)``: Gram-metric ALS and a
+  refit on the training distribution, see :mod:`ura.systems.rdf.cp`); the thesis's weight
+  fit (Eq. 3.82) on the same points is in the ``*_eq382`` columns.
 
 Times are wall-clock best-of-several on one thread (set OMP_NUM_THREADS=1 for one-core
 numbers); speed-ups are ratios measured in the same run. ``quick=True``: N = 8 only, fewer
@@ -178,17 +181,27 @@ def _minima_cloud(rdf, q: np.ndarray, rng: np.random.Generator, n: int, near: in
 
 def _cp_table(rdf, q: np.ndarray, p: np.ndarray, ranks: list[int], passes: int,
               full_ms: float) -> list[dict[str, float]]:
+    """Per rank: the field-fitted CP (``RobotRdf.compress(rank=R)``, the reported error) and
+    the thesis's weight fit (Eq. 3.82, ``*_eq382``) on the same points; one timing per rank
+    (the evaluation cost depends on the rank only)."""
     from ura.systems.rdf.cp import cp_als
     from ura.systems.rdf.robot import RobotRdf
 
     d_full = rdf.query(q, p).distance
+
+    def rel_err(d: np.ndarray) -> float:
+        return float(np.sqrt(np.mean((d - d_full) ** 2) / np.mean(d_full**2)))
+
     rows = []
     for r in ranks:
-        fields = {i: cp_als(m.model.weights, r) for i, m in enumerate(rdf.weights.meshes)}
-        cp = RobotRdf(rdf.robot_name, rdf.weights, rdf.tree, rdf.joint_names, rdf.projection,
-                      rdf.tau, fields, rdf.source)
+        t0 = time.process_time()
+        cp = rdf.compress(rank=r)
+        fit_s = time.process_time() - t0
         d_cp = cp.query(q, p).distance
-        rel = float(np.sqrt(np.mean((d_cp - d_full) ** 2) / np.mean(d_full**2)))
+        fields = {i: cp_als(m.model.weights, r) for i, m in enumerate(rdf.weights.meshes)}
+        thesis = RobotRdf(rdf.robot_name, rdf.weights, rdf.tree, rdf.joint_names,
+                          rdf.projection, rdf.tau, fields, rdf.source)
+        d_th = thesis.query(q, p).distance
         w_rel = float(np.mean([np.linalg.norm(f.full() - m.model.weights)
                                / np.linalg.norm(m.model.weights)
                                for f, m in zip(fields.values(), rdf.weights.meshes,
@@ -199,8 +212,11 @@ def _cp_table(rdf, q: np.ndarray, p: np.ndarray, ranks: list[int], passes: int,
             cp.query(q, p)
 
         ms = _best_ms(run_cp, passes)
-        rows.append({"rank": r, "relative_error": rel, "relative_weight_error": w_rel,
+        rows.append({"rank": r, "relative_error": rel_err(d_cp),
                      "max_abs_error_mm": float(np.abs(d_cp - d_full).max() * 1e3),
+                     "relative_error_eq382": rel_err(d_th),
+                     "max_abs_error_eq382_mm": float(np.abs(d_th - d_full).max() * 1e3),
+                     "relative_weight_error_eq382": w_rel, "fit_s": fit_s,
                      "query_ms": ms, "speedup_vs_full": full_ms / ms})
     return rows
 

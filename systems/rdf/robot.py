@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .cp import CPField, select_rank
+from .cp import CPField, fit_link_cp, select_rank
 from .errors import MissingWeightsError, RdfInputError, WeightsMismatchError
 from .fast import PairEvaluator
 from .kinematics import PRISMATIC, REVOLUTE, WELD, KinematicTree
@@ -323,11 +323,24 @@ class RobotRdf:
         tree = kinematic_tree_from_plant(plant, instance, info.joint_names)
         return cls(robot_name, weights, tree, info.joint_names, projection, tau, source=stem)
 
-    def compress(self, max_error: float = 1e-3, max_rank: int | None = None) -> RobotRdf:
-        """A copy whose link fields are CP models (Sec. 3.3.11) of the smallest rank with
-        |f - f_CP| <= ``max_error`` [m] guaranteed everywhere (see :mod:`.cp`)."""
+    def compress(self, max_error: float = 1e-3, max_rank: int | None = None,
+                 rank: int | None = None, samples: int = 3000, seed: int = 0) -> RobotRdf:
+        """A copy whose link fields are CP models (Sec. 3.3.11).
+
+        Default: per link the smallest rank with |f - f_CP| <= ``max_error`` [m] guaranteed
+        everywhere (see :mod:`.cp`). With ``rank``: every link at that rank, fitted for the
+        field where it is queried (:func:`~.cp.fit_link_cp`: field-metric ALS refitted on
+        ``samples`` surface points per noise scale of the training distribution); far
+        smaller field errors for the rank than Eq. (3.82)'s weight fit, without the
+        guarantee (``ura bench rdf`` measures them)."""
         fields = {}
         for i, m in enumerate(self.weights.meshes):
+            if rank is not None:
+                norm = m.model.normalisation
+                surf = np.asarray(m.mesh.sample(int(samples), seed=seed + i), float)
+                fields[i] = fit_link_cp(m.model.weights, surf, norm.center, norm.scale,
+                                        int(rank), seed=seed + i)
+                continue
             cp, _ = select_rank(m.model.weights, max_error / m.model.normalisation.scale,
                                 max_rank)
             fields[i] = cp
