@@ -17,6 +17,7 @@ clearances, activations and step times.
 from __future__ import annotations
 
 import dataclasses as dc
+import hashlib
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -224,7 +225,8 @@ class CollisionAvoidanceVisualizer(LeafSystem):
     Inputs: ``<robot>.q`` per robot of the task [rad]; ``points_W`` (environment cloud);
     optional ``raw_W`` and ``spurious_W`` ((P, 3) numpy). Each draw re-runs the task's
     ``analyse`` on the inputs (the controller's own evaluation is not shared across systems).
-    Clouds are drawn as one Meshcat object per frame, shown only during its frame.
+    Clouds are drawn as one Meshcat object per frame in which they changed, shown until the
+    next change.
     """
 
     def __init__(self, meshcat: Meshcat, task: CollisionAvoidanceTask, period: float = 0.1,
@@ -240,6 +242,7 @@ class CollisionAvoidanceVisualizer(LeafSystem):
         self._spurious = self.DeclareAbstractInputPort("spurious_W", model)
         self._frame = 0
         self._visible: dict[str, str] = {}
+        self._digest: dict[str, tuple] = {}
         for i in range(task.dim):
             path = f"{self.prefix}/arrows/{i}"
             # a normalised repulsion arrow (as in Fig. 4.15): shaft and a wider tip
@@ -259,6 +262,13 @@ class CollisionAvoidanceVisualizer(LeafSystem):
 
     def _show_cloud(self, kind: str, points: np.ndarray, rgba: Rgba, size: float,
                     t: float) -> None:
+        # an unchanged cloud (a static scene's, e.g. the table-top grid) stays the object
+        # already shown: re-sending it every frame would inline it into the replay per frame
+        digest = hashlib.blake2b(np.ascontiguousarray(points).tobytes(), digest_size=16)
+        key = (digest.hexdigest(), points.shape)
+        if self._digest.get(kind) == key:
+            return
+        self._digest[kind] = key
         path = f"{self.prefix}/{kind}/{self._frame}"
         self.meshcat.SetObject(path, _cloud(points), size, rgba)
         self.meshcat.SetProperty(path, "visible", False, 0.0)
