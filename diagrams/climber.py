@@ -23,16 +23,36 @@ Plant (``MultibodyPlant``, SAP, PD-controlled actuators):
   the structure) and then follow it (no force: the frame is free);
 * per leg a "hook" on three world prismatic and three revolute joints, welded (a weld
   constraint) to the plug tip: while the leg is unclamped the hook follows the plug; once the
-  clamp procedure runs it locks the plug along the insertion axis and vertically (compliant,
-  the ``anchor_*stiffness`` of :class:`ClimberSpec`), the vertical set-point ramping to the
-  hole's circle centre (the spheres centre the plug), and against rotation with a small
-  stiffness (the plug's play in the two walls: enough to carry the frame on three legs, small
-  enough for the legs to level it). Radially the lock is weak (2 kN/m): this is the
-  sequencer's documented simplification that each leg's radial offset is independent (in the
-  machine a frame shift along one axis is resisted by the anchored leg of the same pair; here
-  the plug-in-hole contact still limits it to the hole's clearance).
+  clamp procedure runs it locks the plug where it was inserted (no centring: the clamp's
+  spheres press the hole wall with up to 3.3 kN, whose friction, ~660 N, carries the ~60-120 N
+  a leg takes; the teardrop is the WAAM-printable hole shape, not a centring feature), with
+  the compliant stiffnesses of :class:`ClimberSpec`: along the insertion axis, vertically (the
+  whole anchored leg's stiffness), about the plug's own axis (the clamp's friction: "roll"),
+  weakly about the two axes across it (the plug pivots in its play in the two walls) and
+  radially (2 kN/m: the sequencer's documented simplification that each leg's radial offset
+  is independent; in the machine a frame shift along one axis is resisted by the anchored leg
+  of the same pair; here the plug-in-hole contact still limits it to the hole's clearance).
 
-Simplifications for speed (the default run simulates ~380 s in ~1 min of CPU): a 10 ms plant
+Why the frame tilts while a leg is transferred, and how much: the four plugs anchor on the
+column's faces only 35 mm from the frame centre (:func:`anchor_xy`, also Eq. 2.6's lever arms),
+in a "+" pattern, so the frame's tilt stiffness on three legs is that of one vertical anchor at
+35 mm plus the roll lock of the two plugs whose axis is the tilt axis (~1-2 kN m/rad). Two
+physical effects tilt it by a few tenths of a degree per transfer: a leg latched at a new level
+carries no load until another one is released, so a release moves ~60-130 N between the two
+pairs; and the plugs' roll locks were latched at the tilt of their clamping (the first level's
+at the 0.5 deg placement tilt) and spring back a little when the levelled frame loses a leg.
+The thesis reports the same ("slight frame tilts, affecting subsequent insertions"). Measured
+in the default run: <= 0.5 deg quasi-static with three legs anchored, short peaks up to ~1 deg
+when a move starts (the boards step the velocity: no acceleration ramps); the IMU is read only
+after ``level_settle_s`` (0.6 s: measured, the frame is within 0.01 deg of its rest 0.6 s after
+a levelling move starts). Earlier versions tilted 2-4 deg: the weld constraint to the hook was
+soft (SAP regularises a weld with one Delassus estimate for its six equations; the hook's tiny
+rotational inertia made it ~2e4 N/m, so the plugs slid 3 mm down onto the hole bottoms and the
+hooks carried nothing), the vertical set-point was ramped to the hole centre (fighting the
+legs' 200 N vertical actuators), the anchors had no damping and the levelling used the home (65
+mm) instead of the anchored (35 mm) lever arms.
+
+Simplifications for speed (the default run simulates ~195 s in ~40 s of CPU): a 40 ms plant
 step (SAP, implicit PD), the robot's visual shapes are boxes/cylinders, only the plugs collide
 (compliant-hydroelastic cylinders, flat front: no chamfer), the boards run moves without
 acceleration.
@@ -89,7 +109,7 @@ from ura.models.cache import cache_dir  # noqa: E402
 from ura.models.registry import get_model, robot_info  # noqa: E402
 from ura.systems.climber.insertion import CurrentModel, SearchConfig  # noqa: E402
 from ura.systems.climber.leveling import tilt_angles  # noqa: E402
-from ura.systems.climber.model import plug_tip_home  # noqa: E402
+from ura.systems.climber.model import plug_tip_home, plug_tip_inserted  # noqa: E402
 from ura.systems.climber.plant_systems import (  # noqa: E402
     AnchorController,
     BoardSystem,
@@ -148,7 +168,13 @@ def climb_config(spec: ClimberSpec) -> ClimbConfig:
                        level_tolerance=math.radians(spec.level_tolerance_deg),
                        level_max_iterations=spec.level_max_iterations,
                        search=SearchConfig(), seed=spec.seed,
-                       level_xy=tuple(plug_tip_home(leg)[:2] for leg in range(1, 5)))
+                       level_xy=anchor_xy())
+
+
+def anchor_xy(x_inserted: float = ClimbConfig.x_inserted) -> tuple[tuple[float, float], ...]:
+    """(4, 2) [m] where legs 1..4 hold the frame once anchored (the inserted plug tips in F,
+    35 mm from the centre): the lever arms of Eq. 2.6 for this robot."""
+    return tuple(tuple(plug_tip_inserted(leg, x_inserted)[:2]) for leg in range(1, 5))
 
 
 def _structure_obj(structure: Structure) -> Path:
@@ -167,6 +193,10 @@ def _structure_obj(structure: Structure) -> Path:
 #: Mass of each of the six bodies of a hook chain [kg] (a weld constraint to a very light body
 #: is soft in SAP's near-rigid regime).
 HOOK_BODY_MASS = 0.2
+#: Unit inertia [m^2] of each hook chain body (fictitious bodies): SAP regularises the weld's
+#: six equations with one Delassus estimate, which a small rotational inertia dominates; with
+#: 1e-2 the weld stretched ~3 mm under a leg's load, with 10 ~0.1 mm.
+HOOK_UNIT_INERTIA = 10.0
 
 
 def _tiny_body(plant: MultibodyPlant, name: str, instance, mass: float = 1e-3):
@@ -266,6 +296,7 @@ def add_climber_plant(builder: DiagramBuilder, scenario: Scenario, spec: Climber
                              RigidTransform()))
 
     anchors = plant.AddModelInstance("anchors")
+
     model = ClimberModel()
     X_WF = np.eye(4)
     X_WF[:3, :3] = _rpy_matrix(*q0[3:])
@@ -281,17 +312,21 @@ def add_climber_plant(builder: DiagramBuilder, scenario: Scenario, spec: Climber
             name = f"hook{leg}_{('x', 'y', 'z', 'rx', 'ry', 'rz')[k]}"
             child = plant.AddRigidBody(
                 f"hook{leg}" if k == 5 else f"{name}_body", anchors,
-                SpatialInertia(HOOK_BODY_MASS, np.zeros(3), UnitInertia(1e-2, 1e-2, 1e-2)))
+                SpatialInertia(HOOK_BODY_MASS, np.zeros(3), UnitInertia(*[HOOK_UNIT_INERTIA] * 3)))
             cls = PrismaticJoint if k < 3 else RevoluteJoint
             j = plant.AddJoint(cls(name, parent.body_frame(), child.body_frame(),
                                    np.eye(3)[k % 3]))
             if k < 3:
                 kp = (spec.anchor_stiffness if k == a else spec.anchor_radial_stiffness
                       if k != 2 else spec.anchor_vertical_stiffness)
-                _pd(plant, j, kp, 0.0, 3300.0)
+                _pd(plant, j, kp, spec.anchor_damping, 3300.0)
                 j.set_default_positions([tip_W[k]])
             else:
-                _pd(plant, j, spec.anchor_rotational_stiffness, 0.0, 500.0)
+                # about the plug's own axis the clamp's friction locks it (roll); about the
+                # other two axes the plug pivots in its play (see ClimberSpec)
+                kr = (spec.anchor_roll_stiffness if k - 3 == a
+                      else spec.anchor_rotational_stiffness)
+                _pd(plant, j, kr, kr * spec.anchor_rotational_damping_time, 500.0)
                 j.set_default_positions([q0[k]])
             parent = child
         plug = plant.GetBodyByName(f"leg{leg}_plug", climber)
@@ -371,10 +406,10 @@ def build_climber_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     sensors = builder.AddNamedSystem("sensors", ClimberSensors(
         xi, xu, n_q, len(act_joints), current, spec.imu_noise, spec.seed))
     seq = builder.AddNamedSystem("sequencer", ClimberSequencer(
-        # the thesis's warm start (previous success + layer shift), not the hole locator: in
-        # the plant the frame tilts 1-4 deg while a leg is unclamped (the remaining plugs sit
-        # near the column centre), which moves the hole the leg sees; the locator's fixed-frame
-        # model does not hold there yet
+        # the thesis's warm start (previous success + layer shift), not the hole locator: the
+        # frame tilts by up to ~0.5 deg while a leg is unclamped (see the module docstring),
+        # which the locator's fixed-frame model does not include; the warm start inserts at
+        # the first attempt in the default run (seeds 0-2 of the structure)
         dc.replace(climb_config(spec), locate=False), ClimberModel(), period=period,
         move_ticks=2,
         threshold_mA=current.threshold, per_leg=True,
@@ -701,7 +736,6 @@ def emulated_climber_rig(scenario: Scenario, rate: float = 1.0) -> tuple[dict, A
     """Five emulated Marlin boards on ptys (frame, leg1..leg4) and the emulated current/IMU
     sensors of the scenario's structure, for ``ura hw climber --emulate-boards``. Returns
     (emulators by board name, sensors); close the emulators when done."""
-    from ura.systems.climber.model import plug_tip_home
     from ura.systems.climber.rig import EmulatedRig
     from ura.systems.hardware.marlin_emulator import start_climber_boards
 
@@ -709,7 +743,7 @@ def emulated_climber_rig(scenario: Scenario, rate: float = 1.0) -> tuple[dict, A
     structure = generate_structure(StructureSpec(n_levels=spec.n_levels), spec.structure_seed)
     emulators = start_climber_boards(rate if rate != 1.0 else None, keepalive_s=None,
                                      clamp_duration_s=spec.clamp_duration)
-    xy = np.array([plug_tip_home(leg)[:2] for leg in range(1, 5)])
+    xy = np.array(anchor_xy())
     tilt0 = tuple(np.deg2rad(np.asarray(spec.initial_tilt_deg, float)))
     sensors = EmulatedRig(structure, np.zeros((4, 2)), emulators, xy, tilt0=tilt0,
                           current=dc.replace(CurrentModel(), noise=spec.current_noise_mA),

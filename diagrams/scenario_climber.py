@@ -36,17 +36,28 @@ class ClimberSpec:
     level_tolerance_deg: float = 0.1
     level_max_iterations: int = 10
     # Wait after each levelling move before the IMU is read [s].
-    level_settle_s: float = 0.0
+    level_settle_s: float = 0.6
     # Current-proxy noise [mA] and IMU noise [m/s^2] (deterministic pseudo-noise).
     current_noise_mA: float = 0.5
     imu_noise: float = 0.002
     # Anchor (locked plug) stiffness along the insertion axis and vertically [N/m], and the
-    # weak radial stiffness that fixes the frame's yaw [N/m].
+    # weak radial stiffness that fixes the frame's yaw [N/m]. The vertical one is the whole
+    # anchored leg's (plug in the walls, plug shaft, horizontal rail, arm, vertical ball
+    # screw): 2e6 N/m, 0.03 mm under its quarter (61 N) of the robot's weight (in the plant
+    # in series with the leg's vertical servo, 1e6 N/m, and the weld constraint).
     anchor_stiffness: float = 2.0e5
-    anchor_vertical_stiffness: float = 1.0e5
+    anchor_vertical_stiffness: float = 2.0e6
     anchor_radial_stiffness: float = 2.0e3
-    # Rotational stiffness of a locked plug about each world axis [N m/rad].
+    # Damping of a locked plug along each axis [N s/m] (the leg structure and the plug-wall
+    # contact; it damps the frame's rocking on its anchors after each move).
+    anchor_damping: float = 2.0e3
+    # Rotational damping of a locked plug: stiffness x this time [s].
+    anchor_rotational_damping_time: float = 0.1
+    # Rotational stiffness of a locked plug about the two axes across it (it pivots in its
+    # play in the two walls) [N m/rad], and about its own (insertion) axis, where the clamp's
+    # spheres hold it by friction (~0.2 x 3.3 kN x 9.5 mm ~ 6 N m before it slips) [N m/rad].
     anchor_rotational_stiffness: float = 20.0
+    anchor_roll_stiffness: float = 300.0
     # Clamp procedure L<n> duration [s].
     clamp_duration: float = 1.5
     # Hardware (`ura hw climber`): serial ports frame, leg1..leg4 (empty: pass them on the

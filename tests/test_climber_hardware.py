@@ -11,11 +11,10 @@ import math
 import numpy as np
 import pytest
 
-from ura.diagrams.climber import climber_spec, run_climber_hardware
+from ura.diagrams.climber import anchor_xy, climber_spec, run_climber_hardware
 from ura.diagrams.scenario import load_scenario
 from ura.systems.climber.host import HostConfig
 from ura.systems.climber.insertion import CurrentModel
-from ura.systems.climber.model import plug_tip_home
 from ura.systems.climber.rig import EmulatedRig
 from ura.systems.climber.structure import StructureSpec, generate_structure
 from ura.systems.hardware.marlin import MarlinLinkConfig, checksum
@@ -46,7 +45,7 @@ def _scenario(**kw):
 def _rig(emus, placement=None, gain=0.9, seed=0):
     st = generate_structure(StructureSpec(n_levels=2), seed)
     placement = np.zeros((4, 2)) if placement is None else placement
-    xy = np.array([plug_tip_home(leg)[:2] for leg in range(1, 5)])
+    xy = np.array(anchor_xy())  # the sequencer's lever arms (the anchored plug tips)
     return EmulatedRig(st, placement, emus, xy, actuator_gain=gain,
                        current=CurrentModel(noise=0.3), seed=seed)
 

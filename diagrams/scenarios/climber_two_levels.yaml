@@ -8,7 +8,7 @@ application: climber
 time_step: 0.04
 control_period: 0.02
 discrete_contact_approximation: sap
-duration: 300.0
+duration: 195.0
 log_period: 0.04
 visualization_period: 0.25
 camera:

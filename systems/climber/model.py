@@ -127,6 +127,18 @@ def plug_tip_home(leg: int, model: ClimberModel | None = None,
     return (-d[0] * r, -d[1] * r, 0.0)
 
 
+def plug_tip_inserted(leg: int, x_inserted: float = 0.030, model: ClimberModel | None = None,
+                      current: CurrentModel | None = None,
+                      spec: StructureSpec | None = None) -> tuple[float, float, float]:
+    """(x, y, z) [m] in F of leg ``leg``'s plug tip fully inserted (X = ``x_inserted``, the
+    sequencer's ``ClimbConfig.x_inserted``), Z = 0: where the anchored leg holds the frame,
+    i.e. the lever arm of Eq. 2.6 for this robot (the plugs anchor near the frame centre)."""
+    model = model or ClimberModel()
+    d = model.leg(leg).insertion_dir
+    x, y, z = plug_tip_home(leg, model, current, spec)
+    return (x + d[0] * x_inserted, y + d[1] * x_inserted, z)
+
+
 def climber_sdf(model: ClimberModel | None = None, current: CurrentModel | None = None,
                 spec: StructureSpec | None = None) -> str:
     """SDF 1.9 text of the CM3DP (see the module docstring)."""

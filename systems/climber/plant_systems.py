@@ -9,10 +9,10 @@
 * :class:`AnchorController`: the anti-pullout lock as the plant sees it. Each plug tip is
   welded (a weld constraint, added by the diagram) to a "hook" body on six world joints;
   the controller gives the hook joints their PD set-points: while the leg is unclamped they
-  follow the plug (no force); once its ``L<n>`` procedure runs they hold the plug axially and
-  vertically (the spheres lock it; the vertical set-point ramps to the hole's circle centre:
-  the spheres centre the plug), against rotation and radially only weakly (see
-  ``diagrams/climber.py``). It also
+  follow the plug (no force); once its ``L<n>`` procedure runs they hold the plug where it
+  was inserted (the spheres lock it by friction; ``centre=True`` ramps the vertical and radial
+  set-points to the hole's circle centre instead, which fights the legs' vertical actuators
+  and tilts the frame), compliantly along each axis (see ``diagrams/climber.py``). It also
   holds the robot frame in place through a 6-joint "mount" until the four legs of the first
   level are clamped (the operator who puts the robot on the structure), then lets it go.
 * :class:`ClimberSensors`: the motor-current proxy of each horizontal actuator from the
@@ -163,6 +163,8 @@ class AnchorController(LeafSystem):
         period: [s] latch period (the sequencer's).
         centre_after_mount: centre the plug vertically only once the mount is released
             (while the mount holds the frame a centring pull would fight it).
+        centre: ramp a locked plug's vertical and radial set-points to the hole's circle
+            centre (False, the default: the plug is locked where it was inserted).
     Input ports:
       hooks_state: (48,) hook joint positions (legs 1..4 x 6 joints) then velocities.
       mount_state: (12,) mount joint positions then velocities.
@@ -178,8 +180,10 @@ class AnchorController(LeafSystem):
 
     def __init__(self, hole_centres: np.ndarray, axial_axis: tuple[int, ...],
                  mount_q0: np.ndarray, time_step: float, period: float,
-                 centre_after_mount: bool = True, robot_weight: float = 0.0) -> None:
+                 centre_after_mount: bool = True, robot_weight: float = 0.0,
+                 centre: bool = False) -> None:
         super().__init__()
+        self.centre = bool(centre)
         self.robot_weight = float(robot_weight)
         self.holes = np.asarray(hole_centres, float)
         self.axial = tuple(int(a) for a in axial_axis)
@@ -233,7 +237,7 @@ class AnchorController(LeafSystem):
                 continue
             a, r = self.axial[i], 1 - self.axial[i]
             w = float(np.clip(clamp[i], 0.0, 1.0))
-            centre = released or not self.centre_after_mount
+            centre = self.centre and (released or not self.centre_after_mount)
             qd[i] = row[1:7]
             qd[i, 2] = row[3] + (w * (row[7] - row[3]) if centre else 0.0)
             qd[i, r] = row[1 + r] + (w * (row[8] - row[1 + r]) if centre else 0.0)
