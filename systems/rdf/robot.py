@@ -229,6 +229,9 @@ class RobotRdf:
         self._body = np.array([tree.index[n] for n in self.link_names])
         self._X_LM = np.stack([weights.links[n][1] for n in self.link_names])
         self._pairs = PairEvaluator(self._batch)
+        # the compiled link_minima kernel (:mod:`._kernels`): dense fields with the spherical
+        # extension, where numba is importable; built on first use (False: numpy path)
+        self._kernel: object | None = None
         # FK of the last configuration and what the culled queries derive from it
         self._fk_cache: tuple[bytes, tuple, dict | None] | None = None
         # culling volumes (Sec. 3.3.10) of each repaired mesh: its minimal ball in the link
@@ -487,6 +490,8 @@ class RobotRdf:
               "A1": np.where(pri, 0.0, a),
               "C": np.where(pri, -a, a[:, [1, 2, 0]] * o[:, [2, 0, 1]]
                             - a[:, [2, 0, 1]] * o[:, [1, 2, 0]])}  # a x o
+        fr["at3"] = fr["At"].reshape(3, len(rot), 3)  # the kernel's layouts (views)
+        fr["bt2"] = fr["bt"][..., 0]
         self._fk_cache = (cached[0], cached[1], fr)
         return fr
 
@@ -552,6 +557,35 @@ class RobotRdf:
         d2 = ev.values_x(lk[i2], y[:, pair[i2]], r2[pair[i2]])
         return np.concatenate([pair[i1], pair[i2]]), np.concatenate([d1, d2])
 
+    def _kernel_data(self) -> object | None:
+        """The :class:`~._kernels.KernelData` of the compiled link_minima path, or None where
+        it does not apply (CP fields, ellipsoidal extension, numba not importable)."""
+        if self._kernel is None:
+            self._kernel = False
+            if self.projection == "sphere" and not self._pairs.cp:
+                from . import _kernels
+
+                if _kernels.AVAILABLE:
+                    self._kernel = _kernels.prepare(self._batch.weights, self._pairs.orders)
+        return self._kernel or None
+
+    def _minima_compiled(self, kd: object, fr: dict, p: np.ndarray, cut: float,
+                         mask: np.ndarray | None
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Per-link winners of the compiled path (:func:`~._kernels.link_minima_kernel`):
+        distance (L,) [m], point index (L,) (-1: none), normalised coordinates x (L, 3)
+        (Eq. 3.35) and mesh-frame gradient (L, 3) there."""
+        from ._kernels import link_minima_kernel
+
+        grow = cut + CULL_SLACK
+        s = self._pairs.scales
+        reach = (self._cull_radius + grow) / s
+        d, idx, x, g, _ = link_minima_kernel(
+            kd, np.ascontiguousarray(p), fr["mid"], fr["half"] + grow, fr["at3"], fr["bt2"],
+            (self._cull_half + grow) / s[:, None], reach * reach, s, self._cull_radius, mask,
+            cut, PRUNE_SLACK, self.tau)
+        return d, idx, x, g
+
     def link_minima(self, q: np.ndarray, p_W: np.ndarray, cutoff: float,
                     point_mask: np.ndarray | None = None, project_steps: int = 1
                     ) -> LinkMinima:
@@ -567,7 +601,10 @@ class RobotRdf:
         (:meth:`~.fast.PairEvaluator.values_x`, Eq. 3.71-3.73); per link the point of
         smallest signed distance with f <= cutoff is kept (ties: the lowest point index),
         and the gradient, projection and q Jacobian are computed only at those (<= L)
-        points.
+        points. For dense fields with the spherical extension and numba importable, the
+        culling, the values, a best-first branch and bound per link (the same ball bound)
+        and the winners' gradients run as one compiled pass (:mod:`._kernels`); the result
+        is the same (to rounding).
 
         Args:
             q: one configuration (nq,) [rad, m].
@@ -609,28 +646,37 @@ class RobotRdf:
         if P == 0:
             return out
         fr = self._frames(q2)
-        sel, y, r2, pair = self._cull(fr, p, cut + CULL_SLACK,
-                                      m if point_mask is not None else None)
-        if len(pair) == 0:
-            return out
-        M = len(sel)
-        # values of the candidate pairs that can hold a link's minimum (no gradients), then
-        # per link the smallest
-        pair, d = self._minimum_candidates(pair, M, y, r2, cut)
-        dm = np.full(L * M, np.inf)
-        dm[pair] = np.where(d <= cut, d, np.inf)
-        dm = dm.reshape(L, M)
-        am = dm.argmin(axis=1)  # the first (lowest point index) of equal minima
-        lw = np.flatnonzero(dm[np.arange(L), am] < np.inf)
-        if len(lw) == 0:
-            return out
-        pw = sel[am[lw]]
-        # value and gradient only at the winners (Eq. 3.71-3.73)
+        mk = m if point_mask is not None else None
+        kd = self._kernel_data()
         ev = self._pairs
-        dw, gg = ev.evaluate_x(lw, y[:, lw * M + am[lw]])
-        gg = gg.T  # (W, 3) mesh frame
+        if kd is not None:  # culling, values and per-link minima in one compiled pass
+            dk, idx, xk, gk = self._minima_compiled(kd, fr, p, cut, mk)
+            lw = np.flatnonzero(idx >= 0)
+            if len(lw) == 0:
+                return out
+            # with the value and gradient at the winners (Eq. 3.71-3.73)
+            pw, yw, dw, gg = idx[lw], xk[lw].T, dk[lw], gk[lw]
+        else:
+            sel, y, r2, pair = self._cull(fr, p, cut + CULL_SLACK, mk)
+            if len(pair) == 0:
+                return out
+            M = len(sel)
+            # values of the candidate pairs that can hold a link's minimum (no gradients),
+            # then per link the smallest
+            pair, d = self._minimum_candidates(pair, M, y, r2, cut)
+            dm = np.full(L * M, np.inf)
+            dm[pair] = np.where(d <= cut, d, np.inf)
+            dm = dm.reshape(L, M)
+            am = dm.argmin(axis=1)  # the first (lowest point index) of equal minima
+            lw = np.flatnonzero(dm[np.arange(L), am] < np.inf)
+            if len(lw) == 0:
+                return out
+            pw, yw = sel[am[lw]], y[:, lw * M + am[lw]]
+            # value and gradient only at the winners (Eq. 3.71-3.73)
+            dw, gg = ev.evaluate_x(lw, yw)
+            gg = gg.T  # (W, 3) mesh frame
         s_w = ev.scales[lw]
-        x = y[:, lw * M + am[lw]].T * s_w[:, None] + ev.centers[:, lw].T  # (W, 3) [m], M
+        x = yw.T * s_w[:, None] + ev.centers[:, lw].T  # (W, 3) [m], M
         rot, org = fr["rot"][lw], fr["org"][lw]
         g_w = (rot @ gg[..., None])[..., 0]
         # Eq. (3.69) in the mesh frame, then back to W

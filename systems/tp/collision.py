@@ -131,6 +131,15 @@ class CollisionRobot:
         self.rows = np.array([names.index(n) for n in self.links], dtype=int)
 
 
+def _to_base(p_W: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Points (P, 3) [m] from the world into a robot's base frame, R^T (p - t) (row form
+    (p - t) R); the products by an identity rotation and a zero translation are skipped (they
+    are exact, and on a large cloud they cost as much as the culled RDF query itself)."""
+    if np.array_equal(R, np.eye(3)):
+        return p_W if not np.any(t) else p_W - t
+    return (p_W - t) @ R
+
+
 def _rdf_neighbours(rdf: Any) -> set[tuple[int, int]]:
     """Pairs (a, b) of RDF link indices joined by one joint (through bodies without geometry,
     e.g. panda_link8 between panda_link7 and panda_hand)."""
@@ -376,10 +385,10 @@ class CollisionAvoidanceTask(_CachedTask):
             n = len(k)
             sets = []
             if self.environment and env.shape[0]:
-                me = robot.rdf.link_minima(q, (env - t) @ R, cutoff=g.d_max)
+                me = robot.rdf.link_minima(q, _to_base(env, R, t), cutoff=g.d_max)
                 sets.append(("env", me, g.d_min, g.d_max, g.d_safe))
             if self_W is not None:
-                ms = robot.rdf.link_minima(q, (self_W - t) @ R, cutoff=g.d_max_self,
+                ms = robot.rdf.link_minima(q, _to_base(self_W, R, t), cutoff=g.d_max_self,
                                            point_mask=self._masks[r])
                 sets.append(("self", ms, g.d_min_self, g.d_max_self, g.d_safe_self))
             best_a = np.zeros(n)

@@ -1,0 +1,231 @@
+"""The compiled link_minima kernel (systems/rdf/_kernels.py) against the numpy path and the
+dense query(): same per-link minimum (index exactly, distance/gradient/Jacobian to 1e-9) on
+random clouds and configurations, ties, masks, empty and all-culled clouds; the kernel's
+field values against PairEvaluator; the ball lower bound of the branch and bound."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ura import models
+from ura.systems.rdf import RdfInputError, RobotRdf
+from ura.systems.rdf import robot as robot_mod
+
+K = pytest.importorskip("ura.systems.rdf._kernels")
+if not K.AVAILABLE:  # pragma: no cover
+    pytest.skip("numba not importable: the numpy path is used", allow_module_level=True)
+
+Q_HOME = np.array(models.robot_info("panda").q_home)
+LO = np.array([-2.8, -1.7, -2.8, -3.0, -2.8, 0.0, -2.8])
+HI = np.array([2.8, 1.7, 2.8, -0.1, 2.8, 3.7, 2.8])
+TOL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def rdf() -> RobotRdf:
+    r = RobotRdf.load("panda", order=8, train=False)
+    assert r._kernel_data() is not None  # dense fields, spherical extension: compiled
+    return r
+
+
+def cloud(rdf: RobotRdf, q: np.ndarray, rng: np.random.Generator, n_env: int = 1500,
+          n_near: int = 12, spread: float = 0.03) -> np.ndarray:
+    """Workspace points (some inside links) plus points near every link (world frame)."""
+    env = rng.uniform([-1.0, -1.0, -0.2], [1.0, 1.0, 1.3], (n_env, 3))
+    near = []
+    for x, name in zip(rdf.link_poses(q), rdf.link_names, strict=True):
+        s = rdf.link_mesh(name).sample(n_near, seed=int(rng.integers(1 << 30)))
+        s = s + rng.normal(scale=spread, size=s.shape)
+        near.append(s @ x[:3, :3].T + x[:3, 3])
+    p = np.concatenate([env, *near])
+    return p[rng.permutation(len(p))]
+
+
+def numpy_path(rdf: RobotRdf, *args, **kwargs):
+    saved = rdf._kernel
+    rdf._kernel = False
+    try:
+        return rdf.link_minima(*args, **kwargs)
+    finally:
+        rdf._kernel = saved
+
+
+def reference(rdf: RobotRdf, q, p, cutoff, mask=None):
+    """Per link argmin over the dense query of the points with f <= cutoff (and unmasked)."""
+    full = rdf.query(q, p, gradient_q=True)
+    d = full.distance[0].copy()
+    d[d > cutoff] = np.inf
+    if mask is not None:
+        d[~mask] = np.inf
+    idx = d.argmin(axis=1)
+    dmin = d[np.arange(len(d)), idx]
+    return full, dmin, np.where(np.isfinite(dmin), idx, -1)
+
+
+def assert_same(a, b) -> None:
+    """Two LinkMinima equal: index exactly, the rest to TOL."""
+    np.testing.assert_array_equal(a.index, b.index)
+    np.testing.assert_array_equal(np.isfinite(a.distance), np.isfinite(b.distance))
+    ok = a.index >= 0
+    for name in ("distance", "gradient_p", "p_robot_W", "jacobian_q", "p_obstacle_W"):
+        x, y = getattr(a, name)[ok], getattr(b, name)[ok]
+        np.testing.assert_allclose(x, y, rtol=0, atol=TOL, err_msg=name)
+    assert np.all(np.isinf(a.distance[~ok])) and np.all(a.gradient_p[~ok] == 0)
+    assert np.all(np.isnan(a.p_robot_W[~ok])) and np.all(a.jacobian_q[~ok] == 0)
+
+
+def assert_reference(rdf, lm, q, p, cutoff, mask=None) -> None:
+    full, dmin, idx = reference(rdf, q, p, cutoff, mask)
+    np.testing.assert_array_equal(lm.index, idx)
+    ok = idx >= 0
+    rows = np.flatnonzero(ok)
+    np.testing.assert_allclose(lm.distance[ok], dmin[ok], rtol=0, atol=TOL)
+    np.testing.assert_allclose(lm.gradient_p[ok], full.gradient_p[0, rows, idx[ok]], atol=TOL)
+    np.testing.assert_allclose(lm.jacobian_q[ok], full.gradient_q[0, rows, idx[ok]], atol=TOL)
+
+
+@pytest.mark.parametrize("cutoff", [0.03, 0.2, 0.4, np.inf])
+def test_compiled_equals_numpy_path_and_query(rdf, cutoff):
+    rng = np.random.default_rng(11)
+    for q in [Q_HOME, *rng.uniform(LO, HI, (3, 7))]:
+        p = cloud(rdf, q, rng)
+        lm = rdf.link_minima(q, p, cutoff)
+        assert_same(lm, numpy_path(rdf, q, p, cutoff))
+        assert_reference(rdf, lm, q, p, cutoff)
+        if np.isfinite(cutoff) and cutoff >= 0.2:
+            assert lm.found.sum() >= 5
+
+
+def test_ties_go_to_the_lowest_index(rdf):
+    rng = np.random.default_rng(12)
+    p = cloud(rdf, Q_HOME, rng, n_env=300)
+    lm0 = rdf.link_minima(Q_HOME, p, 0.3)
+    # every winner repeated at a higher and at a lower index: the lowest copy wins
+    win = p[lm0.index[lm0.found]]
+    q_ = np.concatenate([p, win, win])
+    lm = rdf.link_minima(Q_HOME, q_, 0.3)
+    np.testing.assert_array_equal(lm.index, lm0.index)
+    first = np.concatenate([win, p])
+    lm = rdf.link_minima(Q_HOME, first, 0.3)
+    # the copies come first: each link's winner is found at its first copy
+    got = lm.index[lm0.found]
+    np.testing.assert_array_equal(first[got], win)
+    for k, g in zip(np.flatnonzero(lm0.found), got, strict=True):
+        assert g == np.flatnonzero(np.all(first == p[lm0.index[k]], axis=1))[0]
+    assert_same(lm, numpy_path(rdf, Q_HOME, first, 0.3))
+    # a cloud of one point repeated: index 0 for every link that sees it
+    one = np.repeat(p[lm0.index[lm0.found][:1]], 50, axis=0)
+    lm = rdf.link_minima(Q_HOME, one, 0.3)
+    assert np.all(lm.index[lm.found] == 0) and lm.found.any()
+    assert_same(lm, numpy_path(rdf, Q_HOME, one, 0.3))
+
+
+def test_masks_including_empty_rows_and_layouts(rdf):
+    rng = np.random.default_rng(13)
+    q = rng.uniform(LO, HI)
+    p = cloud(rdf, q, rng, n_env=800)
+    L, P = len(rdf.link_names), len(p)
+    mask = rng.uniform(size=(L, P)) < 0.3
+    mask[[2, 7]] = False
+    for m in (mask, np.asfortranarray(mask), np.zeros((L, P), bool), np.ones((L, P), bool)):
+        lm = rdf.link_minima(q, p, 0.25, point_mask=m)
+        assert_same(lm, numpy_path(rdf, q, p, 0.25, point_mask=m))
+        assert_reference(rdf, lm, q, p, 0.25, m)
+        assert np.all(m[np.flatnonzero(lm.found), lm.index[lm.found]])
+    assert not rdf.link_minima(q, p, 0.25, point_mask=np.zeros((L, P), bool)).found.any()
+
+
+def test_empty_culled_strided_and_bad_clouds(rdf):
+    empty = rdf.link_minima(Q_HOME, np.zeros((0, 3)), 0.1)
+    assert not empty.found.any() and np.all(np.isinf(empty.distance))
+    far = np.random.default_rng(14).uniform(3.0, 6.0, (500, 3))  # outside the world box
+    lm = rdf.link_minima(Q_HOME, far, 0.4)
+    assert not lm.found.any() and np.all(np.isnan(lm.p_robot_W))
+    # inside the world box, (nearly) all beyond the cutoff: only points inside links count
+    p = cloud(rdf, Q_HOME, np.random.default_rng(15), n_env=2000, n_near=0)
+    lm = rdf.link_minima(Q_HOME, p, 1e-4)
+    assert_same(lm, numpy_path(rdf, Q_HOME, p, 1e-4))
+    assert_reference(rdf, lm, Q_HOME, p, 1e-4)
+    # a strided (non-contiguous) view of a cloud and one point
+    big = np.asfortranarray(cloud(rdf, Q_HOME, np.random.default_rng(16), n_env=600))
+    for pts in (big[::2], big[5], big[5:6]):
+        lm = rdf.link_minima(Q_HOME, pts, 0.3)
+        assert_same(lm, numpy_path(rdf, Q_HOME, pts, 0.3))
+    for bad in ([[0.1, np.nan, 0.2]], [[np.inf, 0.0, 0.0]]):
+        with pytest.raises(RdfInputError, match="NaN or inf"):
+            rdf.link_minima(Q_HOME, np.array(bad), 0.1)
+
+
+def test_kernel_values_and_gradients_equal_the_pair_evaluator(rdf):
+    """The kernel's value pass and winner evaluation against PairEvaluator (values_x,
+    evaluate_x), inside and outside the unit ball, for tau > 0 and the thesis form tau = 0."""
+    import numba
+
+    @numba.njit
+    def values(kd_wt, kd_order, cmb, dmt, tau, link, x):
+        nn = kd_wt.shape[1]
+        b = np.zeros((3, nn))
+        db = np.zeros((3, nn))
+        tp = np.zeros((6, nn))
+        a = np.zeros((2, nn * nn))
+        c = np.zeros((3, nn))
+        bf = np.zeros((9, nn))
+        g3 = np.zeros(3)
+        v = np.empty(len(link))
+        vf = np.empty(len(link))
+        g = np.empty((len(link), 3))
+        for k in range(len(link)):
+            li = link[k]
+            r2 = x[0, k] ** 2 + x[1, k] ** 2 + x[2, k] ** 2
+            v[k] = K._pair_value(kd_wt, li, kd_order[li], cmb, dmt, tau, x[0, k], x[1, k],
+                                 x[2, k], r2, b, db, tp, a, c)
+            vf[k] = K._pair_full(kd_wt, li, kd_order[li], cmb, dmt, tau, x[0, k], x[1, k],
+                                 x[2, k], bf, g3)
+            g[k] = g3
+        return v, vf, g
+
+    rng = np.random.default_rng(17)
+    zero = RobotRdf(rdf.robot_name, rdf.weights, rdf.tree, rdf.joint_names, "sphere", 0.0,
+                    source=rdf.source)
+    for r in (rdf, zero):
+        ev, kd = r._pairs, r._kernel_data()
+        link = np.repeat(np.arange(ev.L), 80)
+        x = rng.normal(size=(3, len(link)))
+        x *= rng.uniform(0.05, 3.0, len(link)) / np.linalg.norm(x, axis=0)
+        v, vf, g = values(kd.wt, kd.order, kd.comb, kd.dmat, r.tau, link, x)
+        s = ev.scales[link]
+        np.testing.assert_allclose(v * s, ev.values_x(link, x), rtol=0, atol=1e-12)
+        d_ref, g_ref = ev.evaluate_x(link, x)
+        np.testing.assert_allclose(vf * s, d_ref, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(g, g_ref.T, rtol=0, atol=1e-11)
+
+
+def test_cp_and_ellipsoid_use_the_numpy_path(rdf):
+    ell = RobotRdf(rdf.robot_name, rdf.weights, rdf.tree, rdf.joint_names, "ellipsoid",
+                   rdf.tau, source=rdf.source)
+    assert ell._kernel_data() is None
+    assert rdf.compress(2e-3)._kernel_data() is None
+    rng = np.random.default_rng(18)
+    p = cloud(rdf, Q_HOME, rng, n_env=300)
+    assert_reference(ell, ell.link_minima(Q_HOME, p, 0.2), Q_HOME, p, 0.2)
+
+
+def test_ball_bound_holds_for_the_fit(rdf):
+    """The branch and bound's lower bound: the fitted f is at least the signed distance to
+    the culling ball (about the normalisation centre) less PRUNE_SLACK, with a margin, near
+    and inside every link, for random configurations. (The culling box is no such bound:
+    beyond the unit ball the extension undercuts the distance to it by up to ~3 cm.)"""
+    rng = np.random.default_rng(19)
+    ev = rdf._pairs
+    for _ in range(3):
+        q = rng.uniform(LO, HI)
+        p = cloud(rdf, q, rng, n_env=3000, n_near=200, spread=0.05)
+        d = rdf.query(q, p).distance[0]  # (L, P)
+        x_wm = rdf.link_poses(q) @ rdf._X_LM
+        for li in range(ev.L):
+            y = (p - x_wm[li, :3, 3]) @ x_wm[li, :3, :3] - ev.centers[:, li]  # [m], mesh
+            ball = np.linalg.norm(y, axis=1) - rdf._cull_radius[li]
+            near = ball < 0.5
+            gap = d[li, near] - ball[near]
+            assert gap.min() > -robot_mod.PRUNE_SLACK + 0.015, rdf.link_names[li]
