@@ -148,18 +148,21 @@ class PairEvaluator:
         return out
 
     # ------------------------------------------------------------------ fields
-    def _field(self, x: np.ndarray, link: np.ndarray, hess: bool, value_only: bool = False
-               ) -> np.ndarray:
+    def _field(self, x: np.ndarray, link: np.ndarray, hess: bool, value_only: bool = False,
+               hess_only: bool = False) -> np.ndarray:
         """Field outputs (O, K) w.r.t. normalised x (3, K): rows value, gradient (x, y, z)
         and, if ``hess``, Hessian xx, yy, zz, xy, xz, yz (Eq. 3.53-3.56, or 3.78/3.81 for
-        CP), for link-sorted pairs; ``value_only``: the value row alone (O = 1)."""
+        CP), for link-sorted pairs; ``value_only``: the value row alone (O = 1);
+        ``hess_only``: the six Hessian rows alone (O = 6; the extension needs them only at
+        the points outside the domain)."""
         k, n = x.shape[1], self.n
         b = self._bases((x - D_MIN) / _SPAN, link)  # (3, N, K)
         starts = np.searchsorted(link, np.arange(self.L + 1)).tolist()
-        outs = _VAL_GRAD[:1] if value_only else (_ALL if hess else _VAL_GRAD)
+        outs = (_HESS if hess_only else _VAL_GRAD[:1] if value_only
+                else (_ALL if hess else _VAL_GRAD))
         if self.cp:
             r = self.rank
-            nd = 1 if value_only else (3 if hess else 2)  # derivative orders needed
+            nd = 1 if value_only else (3 if hess or hess_only else 2)  # derivative orders
             g = np.empty((3, nd * r, k))
             for li in range(self.L):
                 s, e = starts[li], starts[li + 1]
@@ -173,15 +176,16 @@ class PairEvaluator:
                 # times faster than a product then a two-operand reduction)
                 res[o] = np.einsum("rk,rk,rk->k", g[0, dx], g[1, dy], g[2, dz])
             return res
-        w = self.w_h if hess else self.w_g
+        w = self.w_h if hess or hess_only else self.w_g
         no = len(outs)
         rows = no * n
+        r0 = len(_VAL_GRAD) * n if hess_only else 0  # first row block of the outputs
         byz = (b[1][:, None, :] * b[2][None, :, :]).reshape(n * n, k)  # Phi_y (x) Phi_z
         f = np.empty((rows, k))
         for li in range(self.L):
             s, e = starts[li], starts[li + 1]
             if e > s:  # one (outputs N, N^2) @ (N^2, K_l) BLAS product per link
-                np.matmul(w[li, :rows], byz[:, s:e], out=f[:, s:e])
+                np.matmul(w[li, r0:r0 + rows], byz[:, s:e], out=f[:, s:e])
         # the x contraction, row-wise: out[o, k] = sum_i f[o, i, k] b_x[i, k]
         return np.einsum("oik,ik->ok", f.reshape(no, n, k), b[0])
 
@@ -199,14 +203,16 @@ class PairEvaluator:
             r = np.sqrt(r2)
             rs = np.where(out, r, 1.0)
             nrm = x / rs
-            res = self._field(np.where(out, nrm, x), link, tau > 0)
+            xe = np.where(out, nrm, x)
+            res = self._field(xe, link, False)
             v, g = res[0].copy(), res[1:4].copy()
             xo = np.flatnonzero(out)
             n, ro, vo, go = nrm[:, xo], rs[xo], v[xo], g[:, xo]
             d = ro - 1.0
             gn = np.einsum("ik,ik->k", n, go)  # normal derivative g(pi)
-            if tau > 0:
-                hxx, hyy, hzz, hxy, hxz, hyz = res[4:, xo]
+            if tau > 0:  # the Hessian at the projected points only
+                hxx, hyy, hzz, hxy, hxz, hyz = self._field(xe[:, xo], link[xo], False,
+                                                           hess_only=True)
                 hn = np.stack([hxx * n[0] + hxy * n[1] + hxz * n[2],
                                hxy * n[0] + hyy * n[1] + hyz * n[2],
                                hxz * n[0] + hyz * n[1] + hzz * n[2]])
@@ -234,11 +240,12 @@ class PairEvaluator:
         pr = ellipsoid_project(xt[out], b.el_center[lo], b.el_rot[lo], b.el_axes[lo])
         x_eval = x.copy()
         x_eval[:, out] = pr.point.T
-        res = self._field(x_eval, link, tau > 0)
+        res = self._field(x_eval, link, False)
         v, g = res[0].copy(), res[1:4].T.copy()
         h = None
-        if tau > 0:
-            hxx, hyy, hzz, hxy, hxz, hyz = res[4:, out]
+        if tau > 0:  # the Hessian at the projected points only
+            hxx, hyy, hzz, hxy, hxz, hyz = self._field(x_eval[:, out], link[out], False,
+                                                       hess_only=True)
             h = np.stack([np.stack([hxx, hxy, hxz], -1), np.stack([hxy, hyy, hyz], -1),
                           np.stack([hxz, hyz, hzz], -1)], axis=-2)
         v[out], g[out] = extend_outside(v[out], g[out], h, pr, tau)
