@@ -20,9 +20,13 @@ Per Bernstein order N in {8, 12, 16} (those whose weights exist in models/rdf/):
   passes vs best of the RDF passes); the batch time is measured on a subset of the
   configurations and scaled per configuration (``drake_batch_note``);
 * CP compression (Sec. 3.3.11, Table 3.8): per rank, the relative field error (RMS of
-  f_CP - f over RMS of f on the near-surface points) and the query speed-up over the full
-  basis (target: rank 16 >= 2x faster with relative error < 1e-2, ``cp16_meets_target``;
-  ``cp_target_met_at_some_rank``: whether any rank below the error target is >= 2x). The
+  f_CP - f over RMS of f on the near-surface points) and the speed-up over the full basis of
+  the link-field evaluation (value + gradient on the points in each link's frame, what
+  Table 3.8 times: ``field_speedup_vs_full``) and of the whole ``query`` (FK, transforms and
+  reductions included: ``speedup_vs_full``). Target: rank 16 >= 2x faster with relative
+  error < 1e-2 (``cp16_meets_target`` on the field evaluation, ``cp16_query_meets_target``
+  on the query; ``cp_target_met_at_some_rank``: whether any rank below the error target is
+  >= 2x). The
   reported CP is fitted for the field (``RobotRdf.compress(rank=R)``: Gram-metric ALS and a
   refit on the training distribution, see :mod:`ura.systems.rdf.cp`); the thesis's weight
   fit (Eq. 3.82) on the same points is in the ``*_eq382`` columns.
@@ -188,6 +192,17 @@ def _cp_table(rdf, q: np.ndarray, p: np.ndarray, ranks: list[int], passes: int,
     from ura.systems.rdf.robot import RobotRdf
 
     d_full = rdf.query(q, p).distance
+    # Table 3.8's measurement: the link fields alone (value + gradient) on the points in each
+    # link's mesh frame, flat (link, point) pairs (no kinematics, transforms or reductions)
+    x_wm = rdf.link_poses(q) @ rdf._X_LM  # (L, 4, 4)
+    link = np.repeat(np.arange(len(x_wm)), len(p))
+    p_m = np.concatenate([(p - x[:3, 3]) @ x[:3, :3] for x in x_wm])
+
+    def field_ms(r) -> float:
+        return _best_ms(lambda: r._pairs.evaluate(link, p_m), passes)
+
+    field_full_ms = field_ms(rdf)
+    np.testing.assert_allclose(rdf._pairs.evaluate(link, p_m)[0], d_full.ravel(), atol=1e-9)
 
     def rel_err(d: np.ndarray) -> float:
         return float(np.sqrt(np.mean((d - d_full) ** 2) / np.mean(d_full**2)))
@@ -217,7 +232,9 @@ def _cp_table(rdf, q: np.ndarray, p: np.ndarray, ranks: list[int], passes: int,
                      "relative_error_eq382": rel_err(d_th),
                      "max_abs_error_eq382_mm": float(np.abs(d_th - d_full).max() * 1e3),
                      "relative_weight_error_eq382": w_rel, "fit_s": fit_s,
-                     "query_ms": ms, "speedup_vs_full": full_ms / ms})
+                     "query_ms": ms, "speedup_vs_full": full_ms / ms,
+                     "field_ms": (f_ms := field_ms(cp)), "field_full_ms": field_full_ms,
+                     "field_speedup_vs_full": field_full_ms / f_ms})
     return rows
 
 
@@ -309,11 +326,16 @@ def _order(order: int, quick: bool, drake_cache: dict) -> dict[str, Any]:
     res["cp"] = _cp_table(rdf, q, pn, [8, 16] if quick else [4, 8, 16, 24, 32], passes,
                           full_ms)
     r16 = next(r for r in res["cp"] if r["rank"] == 16)
-    res["cp16_meets_target"] = bool(r16["speedup_vs_full"] >= 2 and r16["relative_error"] < 1e-2)
+    # Table 3.8 compares the field evaluation (its speed-up column); the whole query (FK,
+    # transforms, extension, reductions: the same cost for both) is in speedup_vs_full
+    res["cp16_meets_target"] = bool(r16["field_speedup_vs_full"] >= 2
+                                    and r16["relative_error"] < 1e-2)
+    res["cp16_query_meets_target"] = bool(r16["speedup_vs_full"] >= 2
+                                          and r16["relative_error"] < 1e-2)
     # the smallest rank below the error target and whether it is >= 2x faster
     ok = [r for r in res["cp"] if r["relative_error"] < 1e-2]
     res["cp_smallest_rank_below_1e-2"] = ok[0]["rank"] if ok else None
-    res["cp_target_met_at_some_rank"] = any(r["speedup_vs_full"] >= 2 for r in ok)
+    res["cp_target_met_at_some_rank"] = any(r["field_speedup_vs_full"] >= 2 for r in ok)
     res["meets_speed_target"] = res["speedup_vs_drake"] >= 100
     return res
 

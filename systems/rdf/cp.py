@@ -287,7 +287,7 @@ def select_rank(w: np.ndarray, max_abs_error: float, max_rank: int | None = None
 
 def fit_link_cp(weights: np.ndarray, surface: np.ndarray, center: np.ndarray, scale: float,
                 rank: int, noise: Sequence[float] = (0.01, 0.1), n_uniform: int = 2000,
-                sweeps: int = 15, seed: int = 0) -> CPField:
+                sweeps: int = 30, seed: int = 0) -> CPField:
     """Rank-R CP model of one link's field for the distribution the RDF is queried on.
 
     :func:`cp_als` with the field metric, then :func:`cp_fit_samples` on the full basis's
