@@ -18,6 +18,12 @@ run): the same step with the RDF's per-link minimum query replaced by Drake's
 their bounding volumes) on the same points, over the RDF's repaired link meshes:
 baseline = step - (RDF query time) + (Drake query time). Target: the 5 000-point single-arm
 step within 2 ms on one core.
+
+For the compiled per-link minimum (:mod:`ura.systems.rdf._kernels`) the single-arm rows also
+give the pairs it evaluated per call and all rows, in the same run and interleaved with the
+main measurement, the step and query times with its rigorous table bound replaced by the ball
+bound less PRUNE_SLACK (``*_ball_bound``: the previous kernel's pruning; the results are the
+same).
 """
 
 from __future__ import annotations
@@ -42,6 +48,24 @@ def _median_ms(fn: Callable[[], Any], repeats: int) -> float:
         fn()
         times.append(time.process_time() - t0)
     return 1e3 * float(np.min(times))
+
+
+def _paired_ms(fn: Callable[[], Any], flag: Any, repeats: int, rounds: int = 5
+               ) -> tuple[float, float]:
+    """_median_ms of ``fn`` with the compiled kernel's table bound on and off
+    (``flag``: the robot module, BOUND_TABLES toggled), interleaved in ``rounds`` rounds so
+    that both see the same load; the best per setting."""
+    on, off = [], []
+    per = max(repeats // rounds, 1)
+    try:
+        for _ in range(rounds):
+            flag.BOUND_TABLES = True
+            on.append(_median_ms(fn, per))
+            flag.BOUND_TABLES = False
+            off.append(_median_ms(fn, per))
+    finally:
+        flag.BOUND_TABLES = True
+    return min(on), min(off)
 
 
 def _controller(name: str) -> Any:
@@ -97,6 +121,7 @@ def run(quick: bool = False) -> dict[str, Any]:
 
 def _run(quick: bool) -> dict[str, Any]:
     from ura.benchmarks.rdf import _DrakeBaseline  # the RDF meshes as Drake geometry
+    from ura.systems.rdf import robot as rdf_robot
 
     rng = np.random.default_rng(0)
     repeats = 20 if quick else 100
@@ -118,8 +143,17 @@ def _run(quick: bool) -> dict[str, Any]:
             state = kin.state(q, 0.0, ctrl.spec.period, stack.frames)
             stack.solve(state, 0.0)
 
-        step_ms = _median_ms(step, repeats)
-        rdf_ms = _median_ms(lambda c=cloud: rdf.link_minima(q, c, cutoff), repeats)
+        step_ms, ball_step_ms = _paired_ms(step, rdf_robot, repeats)
+        rdf_ms, ball_rdf_ms = _paired_ms(lambda c=cloud: rdf.link_minima(q, c, cutoff),
+                                         rdf_robot, repeats)
+        rdf_robot.BOUND_TABLES = False
+        try:
+            rdf.link_minima(q, cloud, cutoff)
+            ball_evals = rdf._kernel_evals
+        finally:
+            rdf_robot.BOUND_TABLES = True
+        rdf.link_minima(q, cloud, cutoff)
+        evals = rdf._kernel_evals
         drake_points = cloud[: min(n, 1000)]
         drake_ms = _median_ms(lambda p=drake_points: _drake_minima(baseline, q, p, cutoff),
                               1 if quick else 3) * n / len(drake_points)
@@ -129,6 +163,8 @@ def _run(quick: bool) -> dict[str, Any]:
             "step_ms": step_ms, "rdf_query_ms": rdf_ms, "drake_query_ms": drake_ms,
             "baseline_step_ms": base_ms, "speedup_vs_drake": base_ms / step_ms,
             "fraction_within_d_max": near, "drake_points_measured": len(drake_points),
+            "rdf_pairs_evaluated": evals, "step_ms_ball_bound": ball_step_ms,
+            "rdf_query_ms_ball_bound": ball_rdf_ms, "rdf_pairs_evaluated_ball_bound": ball_evals,
         }
     out["panda_5000_within_target"] = out["panda"]["5000"]["step_ms"] <= TARGET_MS
 
@@ -151,10 +187,10 @@ def _run(quick: bool) -> dict[str, Any]:
         state = kin.state(q, 0.0, ctrl.spec.period, stack.frames)
         stack.solve(state, 0.0)
 
-    step_ms = _median_ms(dual_step, repeats)
+    step_ms, ball_step_ms = _paired_ms(dual_step, rdf_robot, repeats)
     qs = [q[:7], q[7:]]
     self_w = task.self_cloud_W(qs)
-    rdf_ms = _median_ms(lambda: task.analyse(qs), repeats)
+    rdf_ms, ball_rdf_ms = _paired_ms(lambda: task.analyse(qs), rdf_robot, repeats)
     drake_ms = 0.0
     both = _DrakeBaseline(task.robots[0].rdf)  # both arms are Pandas: one model, two poses
     pts = np.concatenate([plane, self_w])
@@ -168,7 +204,8 @@ def _run(quick: bool) -> dict[str, Any]:
     out["dual"] = {"step_ms": step_ms, "rdf_query_ms": rdf_ms, "drake_query_ms": drake_ms,
                    "baseline_step_ms": base_ms, "speedup_vs_drake": base_ms / step_ms,
                    "environment_points": len(plane), "self_points": len(self_w),
-                   "time_s": float(kinematic.t[k])}
+                   "time_s": float(kinematic.t[k]), "step_ms_ball_bound": ball_step_ms,
+                   "rdf_query_ms_ball_bound": ball_rdf_ms}
     out["drake_shapes"] = baseline.shapes
     out["blas_threads"] = 1
     return out

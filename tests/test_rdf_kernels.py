@@ -229,3 +229,176 @@ def test_ball_bound_holds_for_the_fit(rdf):
             near = ball < 0.5
             gap = d[li, near] - ball[near]
             assert gap.min() > -robot_mod.PRUNE_SLACK + 0.015, rdf.link_names[li]
+
+
+# ---------------------------------------------------------------- the rigorous bound tables
+def _table_bounds(rdf: RobotRdf, link: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The kernel's table bound [m] (without BOUND_MARGIN) of each (link, x) (3, K)."""
+    import numba
+
+    @numba.njit
+    def bounds(t_in, t_f, t_g, tau, link, x):
+        out = np.empty(len(link))
+        for k in range(len(link)):
+            r2 = x[0, k] ** 2 + x[1, k] ** 2 + x[2, k] ** 2
+            out[k] = K._table_bound(t_in, t_f, t_g, link[k], tau, x[0, k], x[1, k], x[2, k],
+                                    r2)
+        return out
+
+    t_in, t_f, t_g, _ = rdf._kernel_data().tables()
+    return bounds(t_in, t_f, t_g, rdf.tau, link, x) * rdf._pairs.scales[link]
+
+
+def _probe_points(rdf: RobotRdf, rng: np.random.Generator, n: int = 400) -> tuple:
+    """Per link normalised points (3, K): uniform in the ball, just inside and outside the
+    unit sphere, far (up to |x| = 8), near the mesh surface, and on cell and face edges."""
+    ev = rdf._pairs
+    links, xs = [], []
+    for li in range(ev.L):
+        d = rng.normal(size=(3, n))
+        d /= np.linalg.norm(d, axis=0)
+        parts = [d * rng.uniform(0, 1, n) ** (1 / 3), d * (1 - rng.uniform(0, 1e-6, n)),
+                 d * (1 + rng.uniform(0, 1e-6, n)), d * rng.uniform(1, 1.3, n),
+                 d * rng.uniform(1.3, 8.0, n)]
+        i, _ = rdf.weights.links[rdf.link_names[li]]
+        s = rdf.weights.meshes[i].mesh.sample(n, seed=int(rng.integers(1 << 30)))
+        s = s + rng.normal(scale=0.005, size=s.shape)
+        parts.append(((s - ev.centers[:, li]) / ev.scales[li]).T)
+        # on the interior grid's planes and the cube map's face boundaries (|x_a| = |x_b|)
+        g = rng.integers(0, K.GRID_IN + 1, (3, n)) * (K._SPAN / K.GRID_IN) + K.D_MIN
+        g[rng.integers(0, 3, n), np.arange(n)] = rng.uniform(-1, 1, n)
+        parts.append(g[:, np.sum(g * g, axis=0) <= 1.0])
+        e = rng.normal(size=(3, n))
+        e[1] = np.abs(e[0]) * rng.choice([-1.0, 1.0], n)
+        parts.append(e / np.linalg.norm(e, axis=0) * rng.uniform(1.0, 1.5, n))
+        x = np.concatenate(parts, axis=1)
+        xs.append(x)
+        links.append(np.full(x.shape[1], li))
+    return np.concatenate(links), np.concatenate(xs, axis=1)
+
+
+@pytest.mark.parametrize("tau", [None, 0.0, 0.2])
+def test_table_bound_never_exceeds_the_field(rdf, tau):
+    """The tables' bound (Bernstein convex hull over subdivided boxes; the extension bounded
+    along the ray) is a lower bound of the fitted field everywhere: inside, on and outside
+    the unit sphere, near the surface and far; for the default blending length, the thesis
+    form tau = 0 and a long blend. And it is tight enough to prune: close to the field
+    outside the ball."""
+    r = rdf if tau is None else RobotRdf(rdf.robot_name, rdf.weights, rdf.tree,
+                                         rdf.joint_names, "sphere", tau, source=rdf.source)
+    link, x = _probe_points(r, np.random.default_rng(21))
+    v = r._pairs.values_x(link, x)
+    b = _table_bounds(r, link, x)
+    assert np.all(np.isfinite(b))
+    assert np.all(b <= v + 1e-12), float((b - v).max())
+    rad = np.linalg.norm(x, axis=0)
+    ring = (rad > 1.05) & (rad < 3.0)
+    assert np.median((v - b)[ring]) < 0.01  # [m]
+    # the link-wide first bounds of the kernel are below the table bounds
+    low = r._kernel_data().tables()[3][link]
+    s = r._pairs.scales[link]
+    d = rad - 1
+    first = np.where(rad * rad <= 1, low[:, 0],
+                     low[:, 1] + d + low[:, 2] * np.minimum(d, r.tau)) * s
+    assert np.all(first <= b + 1e-12)
+
+
+def test_box_minima_bound_the_polynomial():
+    """Subdivision (blossoming) of a random tensor Bernstein polynomial to random boxes: the
+    smallest coefficient is <= the polynomial's values on a dense grid of the box, the
+    coefficients reproduce the polynomial, and they converge to its minimum as boxes
+    shrink; the normal-derivative coefficients reproduce x . grad f."""
+    from ura.systems.rdf.bernstein import bernstein_basis
+
+    rng = np.random.default_rng(22)
+    o = 6
+    w = rng.normal(size=(o, o, o))
+
+    def poly(wl, pts):  # pts (P, 3) normalised
+        t = (pts - K.D_MIN) / K._SPAN
+        b = [bernstein_basis(t[:, a], wl.shape[0])[0] for a in range(3)]
+        return np.einsum("ijk,pi,pj,pk->p", wl, *b)
+
+    lo = rng.uniform(-1, 0.6, (30, 3))
+    hi = lo + rng.uniform(0.01, 0.4, (30, 3))
+    out = np.empty((30, 1))
+    K._boxes_min_jit(np.ascontiguousarray(w.reshape(o, -1)), o, lo, hi, out)
+    u = np.linspace(0, 1, 9)
+    grid = np.stack(np.meshgrid(u, u, u, indexing="ij"), -1).reshape(-1, 3)
+    gaps = []
+    for k in range(30):
+        val = poly(w, lo[k] + grid * (hi[k] - lo[k]))
+        assert out[k, 0] <= val.min() + 1e-12
+        gaps.append((val.min() - out[k, 0]) / np.ptp(val))
+    assert np.median(gaps) < 0.2
+    # the subdivision matrix: coefficients on [ta, tb] reproduce the polynomial there
+    m = np.zeros((o, o))
+    K._subdivision(o - 1, 0.2, 0.7, m, np.zeros(o), np.zeros(o))
+    c = rng.normal(size=o)
+    s = np.linspace(0, 1, 7)
+    f0 = bernstein_basis(0.2 + 0.5 * s, o)[0] @ c
+    np.testing.assert_allclose(bernstein_basis(s, o)[0] @ (m @ c), f0, atol=1e-12)
+    # g(x) = x . grad f as an order-o polynomial
+    g = K.normal_derivative_weights(w, o)
+    pts = rng.uniform(-1, 1, (50, 3))
+    e = 1e-6
+    fd = (poly(w, pts * (1 + e)) - poly(w, pts * (1 - e))) / (2 * e)
+    np.testing.assert_allclose(poly(g, pts), fd, atol=1e-6)
+
+
+def _near_tie_cloud(rdf: RobotRdf, q: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Many near-ties: points on shells of (nearly) equal field value around every link,
+    duplicated, with a random environment."""
+    base = cloud(rdf, q, rng, n_env=1000, n_near=40, spread=0.02)
+    d = rdf.query(q, base).min_distance[0]
+    keep = base[(d > 0.0) & (d < 0.25)]
+    dup = np.concatenate([keep, keep + rng.normal(scale=1e-12, size=keep.shape), keep])
+    p = np.concatenate([base, dup])
+    return p[rng.permutation(len(p))]
+
+
+@pytest.mark.parametrize("seed", [31, 32, 33])
+def test_tables_equal_ball_bound_numpy_path_and_query(rdf, seed):
+    """The rigorous table bound gives the numpy path's and query()'s minima (indices exactly,
+    ties to the lowest), with masks and cutoffs, on clouds with many near-ties, and prunes
+    far more pairs than the ball bound less PRUNE_SLACK."""
+    rng = np.random.default_rng(seed)
+    kd = rdf._kernel_data()
+    for q in [Q_HOME, *rng.uniform(LO, HI, (2, 7))]:
+        p = _near_tie_cloud(rdf, q, rng)
+        L, P = len(rdf.link_names), len(p)
+        fr = rdf._frames(np.asarray(q, float)[None])
+        s = rdf._pairs.scales
+        for cutoff, mask in ((0.05, None), (0.4, None), (np.inf, None),
+                             (0.3, rng.uniform(size=(L, P)) < 0.5)):
+            lm = rdf.link_minima(q, p, cutoff, point_mask=mask)
+            assert_same(lm, numpy_path(rdf, q, p, cutoff, point_mask=mask))
+            assert_reference(rdf, lm, q, p, cutoff, mask)
+            saved = robot_mod.BOUND_TABLES
+            robot_mod.BOUND_TABLES = False
+            try:
+                assert_same(rdf.link_minima(q, p, cutoff, point_mask=mask), lm)
+            finally:
+                robot_mod.BOUND_TABLES = saved
+            if cutoff == 0.4:
+                grow = cutoff + robot_mod.CULL_SLACK
+                reach = (rdf._cull_radius + grow) / s
+                args = (kd, np.ascontiguousarray(p), fr["mid"], fr["half"] + grow, fr["at3"],
+                        fr["bt2"], (rdf._cull_half + grow) / s[:, None], reach * reach, s,
+                        rdf._cull_radius, None, cutoff, robot_mod.PRUNE_SLACK, rdf.tau)
+                ev_tab = K.link_minima_kernel(*args, True)[4]
+                ev_ball = K.link_minima_kernel(*args, False)[4]
+                assert ev_tab < ev_ball / 3, (ev_tab, ev_ball)
+
+
+def test_fused_winner_outputs_for_every_projection_count(rdf):
+    """The winners' outputs fused into the compiled path (project_steps 0 and 1) and the
+    numpy code it keeps for more steps equal the numpy path's."""
+    rng = np.random.default_rng(34)
+    q = rng.uniform(LO, HI)
+    p = np.asfortranarray(cloud(rdf, q, rng, n_env=600))
+    for steps in (0, 1, 3, -2):
+        lm = rdf.link_minima(q, p, 0.3, project_steps=steps)
+        assert lm.found.sum() >= 5
+        assert_same(lm, numpy_path(rdf, q, p, 0.3, project_steps=steps))
+    assert_reference(rdf, rdf.link_minima(q, p, 0.3, project_steps=0), q, p, 0.3)

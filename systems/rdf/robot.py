@@ -41,6 +41,9 @@ CULL_SLACK = 0.005  # [m] extra radius of the culling spheres (covers the fit er
 PRUNE_SLACK = 0.03
 BNB_BAND = 0.02
 BNB_MIN_PAIRS = 256
+# the compiled path bounds the pairs by the rigorous Bernstein tables of
+# :func:`._kernels.bound_tables` (False: by the ball bound less PRUNE_SLACK, as the numpy path)
+BOUND_TABLES = True
 
 
 @dataclass
@@ -232,6 +235,7 @@ class RobotRdf:
         # the compiled link_minima kernel (:mod:`._kernels`): dense fields with the spherical
         # extension, where numba is importable; built on first use (False: numpy path)
         self._kernel: object | None = None
+        self._kernel_evals = 0  # pairs the last compiled link_minima evaluated
         # FK of the last configuration and what the culled queries derive from it
         self._fk_cache: tuple[bytes, tuple, dict | None] | None = None
         # culling volumes (Sec. 3.3.10) of each repaired mesh: its minimal ball in the link
@@ -580,10 +584,10 @@ class RobotRdf:
         grow = cut + CULL_SLACK
         s = self._pairs.scales
         reach = (self._cull_radius + grow) / s
-        d, idx, x, g, _ = link_minima_kernel(
+        d, idx, x, g, self._kernel_evals = link_minima_kernel(
             kd, np.ascontiguousarray(p), fr["mid"], fr["half"] + grow, fr["at3"], fr["bt2"],
             (self._cull_half + grow) / s[:, None], reach * reach, s, self._cull_radius, mask,
-            cut, PRUNE_SLACK, self.tau)
+            cut, PRUNE_SLACK, self.tau, BOUND_TABLES)
         return d, idx, x, g
 
     def link_minima(self, q: np.ndarray, p_W: np.ndarray, cutoff: float,
@@ -602,9 +606,12 @@ class RobotRdf:
         smallest signed distance with f <= cutoff is kept (ties: the lowest point index),
         and the gradient, projection and q Jacobian are computed only at those (<= L)
         points. For dense fields with the spherical extension and numba importable, the
-        culling, the values, a best-first branch and bound per link (the same ball bound)
-        and the winners' gradients run as one compiled pass (:mod:`._kernels`); the result
-        is the same (to rounding).
+        culling, the values, a best-first branch and bound per link and the winners'
+        gradients and outputs run as one compiled pass (:mod:`._kernels`); the result is the
+        same (to rounding). Its bound is rigorous (BOUND_TABLES): the Bernstein convex hull
+        over subdivided cells of the fit (Eq. 3.30-3.32) inside the unit ball and along the
+        ray of the extension (Eq. 3.37-3.40) outside, from tables built on first use
+        (:func:`~._kernels.bound_tables`), so only a few pairs per link are evaluated.
 
         Args:
             q: one configuration (nq,) [rad, m].
@@ -651,6 +658,13 @@ class RobotRdf:
         ev = self._pairs
         if kd is not None:  # culling, values and per-link minima in one compiled pass
             dk, idx, xk, gk = self._minima_compiled(kd, fr, p, cut, mk)
+            steps = max(int(project_steps), 0)
+            if steps <= 1:  # and the winners' outputs (the numpy code below, fused)
+                from ._kernels import finish
+
+                finish(idx, dk, xk, gk, ev.scales, ev.centers, fr["rot"], fr["org"], p,
+                       fr["C"], fr["A1"], self._moves, steps, out)
+                return out
             lw = np.flatnonzero(idx >= 0)
             if len(lw) == 0:
                 return out
