@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from rdf_helpers import minima_reference, workspace_cloud
 
 from ura import models
 from ura.systems.rdf import RdfInputError, RobotRdf
@@ -26,25 +27,10 @@ def rdf_cp(rdf) -> RobotRdf:
 
 def scene(rdf, q, rng, n_env=3000, n_near=15, spread=0.03):
     """Uniform workspace points plus points near every link's surface (world frame)."""
-    env = rng.uniform([-1.0, -1.0, -0.2], [1.0, 1.0, 1.3], (n_env, 3))
-    near = []
-    for x, name in zip(rdf.link_poses(q), rdf.link_names, strict=True):
-        s = rdf.link_mesh(name).sample(n_near, seed=int(rng.integers(1 << 30)))
-        s = s + rng.normal(scale=spread, size=s.shape)
-        near.append(s @ x[:3, :3].T + x[:3, 3])
-    p = np.concatenate([env, *near])
-    return p[rng.permutation(len(p))]
+    return workspace_cloud(rdf, q, rng, n_env, n_near, spread)
 
 
-def reference(rdf, q, p, cutoff, mask=None):
-    full = rdf.query(q, p, gradient_q=True)
-    d = full.distance[0].copy()
-    d[d > cutoff] = np.inf
-    if mask is not None:
-        d[~mask] = np.inf
-    idx = d.argmin(axis=1)
-    dmin = d[np.arange(len(d)), idx]
-    return full, dmin, np.where(np.isfinite(dmin), idx, -1)
+reference = minima_reference
 
 
 def test_derivative_matrix_and_pair_evaluator_match_batch(rdf, rdf_cp):
