@@ -254,18 +254,9 @@ class PairEvaluator:
     def evaluate_t(self, link: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """As :meth:`evaluate` with points last: p (3, K) [m] -> (K,), gradients (3, K)."""
         link = np.asarray(link)
-        k = len(link)
-        if k == 0:
+        if len(link) == 0:
             return np.zeros(0), np.zeros((3, 0))
-        x = (p - self.centers[:, link]) / self.scales[link]  # Eq. (3.35)
-        if k <= self.chunk:
-            v, g = self._normalised(x, link)
-        else:
-            v, g = np.empty(k), np.empty((3, k))
-            for s in range(0, k, self.chunk):
-                sl = slice(s, s + self.chunk)
-                v[sl], g[:, sl] = self._normalised(x[:, sl], link[sl])
-        return v * self.scales[link], g  # Eq. (3.36)
+        return self.evaluate_x(link, (p - self.centers[:, link]) / self.scales[link])  # (3.35)
 
     def evaluate(self, link: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distances (K,) [m] and gradients (K, 3) for K link-sorted pairs.
@@ -278,8 +269,8 @@ class PairEvaluator:
         return v, g.T
 
     def evaluate_x(self, link: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Distances (K,) [m] and gradients (3, K) at normalised x (3, K) (Eq. 3.35) for K
-        link-sorted pairs."""
+        """Distances (K,) [m] (Eq. 3.36) and gradients (3, K) at normalised x (3, K)
+        (Eq. 3.35) for K link-sorted pairs."""
         k = len(link)
         if k <= self.chunk:
             v, g = self._normalised(x, link)
