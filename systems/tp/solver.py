@@ -60,6 +60,7 @@ Drake's ``yaml_load_typed``, which needs real type objects.
 """
 
 import dataclasses as dc
+import functools
 import math
 from collections.abc import Sequence
 from typing import NamedTuple
@@ -275,27 +276,17 @@ def _first_level(J: np.ndarray, a: np.ndarray, reg: RegularisationParams,
     return (Vt.T * gain) @ (U.T if full else U.T * (a * sqrt_a))
 
 
-_EYE: dict[int, np.ndarray] = {}
-_SHIFT: dict[tuple[int, float], np.ndarray] = {}
+@functools.cache
+def _scaled_eye(n: int, scale: float = 1.0) -> np.ndarray:
+    """A read-only scale * I (n, n), shared."""
+    out = scale * np.eye(n)
+    out.flags.writeable = False
+    return out
 
 
 def _eye(n: int) -> np.ndarray:
     """A read-only identity (n, n), shared."""
-    eye = _EYE.get(n)
-    if eye is None:
-        eye = _EYE[n] = np.eye(n)
-        eye.flags.writeable = False
-    return eye
-
-
-def _scaled_eye(n: int, scale: float) -> np.ndarray:
-    """A read-only scale * I (n, n), shared."""
-    key = (n, scale)
-    out = _SHIFT.get(key)
-    if out is None:
-        out = _SHIFT[key] = scale * np.eye(n)
-        out.flags.writeable = False
-    return out
+    return _scaled_eye(n)
 
 
 def _undamped_factor(G: np.ndarray, sigma_threshold: float) -> np.ndarray | None:

@@ -41,6 +41,7 @@ Drake's ``yaml_load_typed``, which needs real type objects.
 """
 
 import dataclasses as dc
+import functools
 import math
 import re
 from abc import ABC, abstractmethod
@@ -111,32 +112,17 @@ def _finite(task: str, what: str, value: ArrayLike, shape: tuple[int, ...] | Non
     return arr
 
 
-_ONES: dict[int, np.ndarray] = {}
-
-
+@functools.cache
 def _ones(m: int) -> np.ndarray:
     """A read-only (m,) array of ones: the activation of an equality task, shared (an in-place
     change raises instead of corrupting other evaluations)."""
-    ones = _ONES.get(m)
-    if ones is None:
-        ones = _ONES[m] = np.ones(m)
-        ones.flags.writeable = False
-    return ones
+    return _frozen(np.ones(m))
 
 
-_ZEROS: dict[int, np.ndarray] = {}
-
-
-def _zeros(m: int) -> np.ndarray:
-    """A read-only (m,) array of zeros, shared (like :func:`_ones`)."""
-    zeros = _ZEROS.get(m)
-    if zeros is None:
-        zeros = _ZEROS[m] = np.zeros(m)
-        zeros.flags.writeable = False
-    return zeros
-
-
-_ZERO_ROWS: dict[int, np.ndarray] = {}
+@functools.cache
+def _zeros(*shape: int) -> np.ndarray:
+    """A read-only array of zeros of ``shape``, shared (like :func:`_ones`)."""
+    return _frozen(np.zeros(shape))
 
 
 def _frozen(arr: np.ndarray) -> np.ndarray:
@@ -969,8 +955,4 @@ class SingularityAvoidanceTask(_CachedTask):
             return TaskEvaluation(J, np.array([a]), np.array([g.gain * e]), np.array([e]))
         # inactive: the row has no effect (A J = 0), so the gradient is not needed
         n_u = state.G.shape[1]
-        J = _ZERO_ROWS.get(n_u)
-        if J is None:
-            J = _ZERO_ROWS[n_u] = np.zeros((1, n_u))
-            J.flags.writeable = False
-        return TaskEvaluation(J, _zeros(1), np.array([g.gain * e]), np.array([e]))
+        return TaskEvaluation(_zeros(1, n_u), _zeros(1), np.array([g.gain * e]), np.array([e]))
