@@ -33,7 +33,8 @@ is ordered so that every inner loop runs over contiguous memory without reductio
 then x; Eq. 3.75), which compiles to vector code without ``fastmath``.
 
 Only the dense Bernstein fields with the spherical extension are compiled here; CP fields and
-the ellipsoidal extension use the numpy path (:mod:`.fast`). ``AVAILABLE`` is False when numba
+the ellipsoidal extension use the numpy link_minima path (whose pair values for CP fields are
+the compiled pass of :mod:`._pairkernels`). ``AVAILABLE`` is False when numba
 is not importable (the numpy path is then used throughout).
 
 The tables (about 1.8 MB for the Panda's 11 links) are built on the first call for a
@@ -69,16 +70,16 @@ except ImportError:  # pragma: no cover
 AVAILABLE = numba is not None
 
 
-def _jit(fn: Any) -> Any:
+def _jit(fn: Any, fastmath: bool = False) -> Any:
     """``numba.njit(cache=True)``, in-memory only where no cache directory is writable."""
     if numba is None:  # pragma: no cover
         return None
     try:
-        return numba.njit(cache=True, fastmath=False, nogil=True)(fn)
+        return numba.njit(cache=True, fastmath=fastmath, nogil=True)(fn)
     except RuntimeError:  # pragma: no cover - "cannot cache function ...: no locator"
         warnings.warn("numba cannot cache the RDF kernel (no writable cache directory; set "
                       "NUMBA_CACHE_DIR): it is compiled in every process", stacklevel=2)
-        return numba.njit(cache=False, fastmath=False, nogil=True)(fn)
+        return numba.njit(cache=False, fastmath=fastmath, nogil=True)(fn)
 
 
 class KernelData:

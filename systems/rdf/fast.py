@@ -21,6 +21,15 @@ each mode is a (K, N) @ (N, R) product and the rank sum a row-wise dot.
 inside the domain, value and gradient rows at the projected point outside: no Hessian);
 they then evaluate gradients only at the per-link minima.
 
+With numba (``compiled=True``, the default) and the spherical domain, the parts around the
+BLAS products are compiled (:mod:`._pairkernels`): for dense fields the bases at pi(x) and the
+x contraction with the extension, and the Hessian's six row blocks are replaced by the three
+of grad r, r = x . grad f (the Euler operator keeps the order, so r has Bernstein weights of
+its own; on the unit sphere H n = grad r - grad f): 7 instead of 10 row blocks in one product
+per link. CP fields run as one compiled pass (their O(R N) work per pair is too small for
+numpy's per-operation passes). ``compiled=False`` keeps the numpy path (the reference of the
+tests).
+
 Shapes: K pairs, N order (padded to the largest), R rank. Units: p [m] in each link's mesh
 frame; distances [m]; gradients w.r.t. p dimensionless.
 """
@@ -30,6 +39,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import comb
 
+from ._kernels import normal_derivative_weights
 from .bernstein import derivative_matrix
 from .link import SdfBatch
 from .projection import ellipsoid_project, extend_outside
@@ -69,6 +79,14 @@ def basis0(t: np.ndarray, order: int) -> np.ndarray:
     return out
 
 
+def _comb_table(n: int) -> np.ndarray:
+    """(n + 1, n): row o holds C(o - 1, i), i < o (the bases of every order up to n)."""
+    out = np.zeros((n + 1, n))
+    for o in range(1, n + 1):
+        out[o, :o] = comb(o - 1, np.arange(o))
+    return out
+
+
 def _derivative_powers(order: int) -> list[np.ndarray]:
     """[I, D, D^2] (each (n, n)) of the order-``order`` basis, in Bernstein coordinates."""
     d = derivative_matrix(order)
@@ -89,7 +107,9 @@ class PairEvaluator:
     basis itself is evaluated per point.
     """
 
-    def __init__(self, batch: SdfBatch, chunk: int = 8192) -> None:
+    def __init__(self, batch: SdfBatch, chunk: int = 8192, compiled: bool = True) -> None:
+        """``chunk``: pairs per pass (bounds the temporaries); ``compiled``: use the compiled
+        passes of :mod:`._pairkernels` where numba is importable (see the module docstring)."""
         self.batch = batch
         self.L = len(batch)
         self.centers = np.ascontiguousarray(batch.st.centers.T)  # (3, L)
@@ -103,6 +123,8 @@ class PairEvaluator:
         self._uniform = bool(np.all(self.orders == self.n))
         n, L = self.n, self.L
         dpow = {o: _derivative_powers(o) for o in set(self.orders.tolist())}
+        self._cpk = None  # the compiled CP pass (:mod:`._pairkernels`), where used
+        self._dk = None  # the compiled bases and finish of the dense pass, where used
         if self.cp:
             fac = batch.cp_factors  # (3, L, N, R)
             r = fac.shape[-1]
@@ -116,6 +138,14 @@ class PairEvaluator:
                     self.fac[:, li, d * r:(d + 1) * r, :o] = np.swapaxes(
                         m @ fac[:, li, :o], 1, 2)
                 self.fac[0, li] *= np.tile(batch.cp_lam[li], 3)[:, None]  # lambda_r into x
+            # the compiled pair pass (:mod:`._pairkernels`) for the spherical domain
+            if compiled and self.projection == "sphere":
+                from . import _pairkernels
+                if _pairkernels.AVAILABLE:
+                    self._cpk = _pairkernels
+                    self._fac_t = np.ascontiguousarray(self.fac.transpose(0, 1, 3, 2))
+                    self._order64 = self.orders.astype(np.int64)
+                    self._cmb = _comb_table(n)
         else:
             self.w_g = np.zeros((L, len(_VAL_GRAD) * n, n * n))
             self.w_h = np.zeros((L, len(_ALL) * n, n * n))
@@ -131,6 +161,25 @@ class PairEvaluator:
                 wt = blocks.reshape(len(_ALL) * n, n * n)
                 self.w_h[li] = wt
                 self.w_g[li] = wt[: len(_VAL_GRAD) * n]
+            if compiled and self.projection == "sphere":
+                from . import _pairkernels
+                if _pairkernels.AVAILABLE:
+                    self._dk = _pairkernels
+                    self._order64 = self.orders.astype(np.int64)
+                    self._cmb = _comb_table(n)
+                    # value, gradient and the gradient of r = x . grad f (Euler operator:
+                    # the same order, normal_derivative_weights), (L, 7 N, N^2)
+                    self.w_7 = np.zeros((L, 7 * n, n * n))
+                    self.w_7[:, : 4 * n] = self.w_g
+                    for li, o in enumerate(self.orders):
+                        o = int(o)
+                        wr = normal_derivative_weights(batch.weights[li], o)
+                        dp = dpow[o]
+                        for k, (dx, dy, dz) in enumerate(_VAL_GRAD[1:]):
+                            wd = np.einsum("ia,jb,kc,abc->ijk", dp[dx], dp[dy], dp[dz], wr)
+                            blk = np.zeros((n, n, n))
+                            blk[:o, :o, :o] = wd / _SPAN
+                            self.w_7[li, (4 + k) * n:(5 + k) * n] = blk.reshape(n, n * n)
 
     # ------------------------------------------------------------------ bases
     def _bases(self, t: np.ndarray, link: np.ndarray) -> np.ndarray:
@@ -189,10 +238,32 @@ class PairEvaluator:
         # the x contraction, row-wise: out[o, k] = sum_i f[o, i, k] b_x[i, k]
         return np.einsum("oik,ik->ok", f.reshape(no, n, k), b[0])
 
+    def _dense_compiled(self, x: np.ndarray, link: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_normalised` of dense fields with the spherical domain: compiled bases at
+        pi(x), one BLAS product per link for the value, gradient and (outside, with the
+        C^1 blending) the gradient of the radial derivative (7 row blocks instead of the
+        4 + 6 of value, gradient and Hessian), compiled x contraction and extension."""
+        n, k = self.n, x.shape[1]
+        b, outside = self._dk.dense_bases(self._order64, self._cmb, link, x, n)
+        n_out = 7 if (outside and self.tau > 0) else 4
+        byz = (b[1][:, None, :] * b[2][None, :, :]).reshape(n * n, k)  # Phi_y (x) Phi_z
+        starts = np.searchsorted(link, np.arange(self.L + 1)).tolist()
+        f = np.empty((n_out * n, k))
+        for li in range(self.L):
+            s, e = starts[li], starts[li + 1]
+            if e > s:
+                np.matmul(self.w_7[li, : n_out * n], byz[:, s:e], out=f[:, s:e])
+        return self._dk.dense_finish(f, b[0], x, self.tau, n_out)
+
     def _normalised(self, x: np.ndarray, link: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """f_hat (K,) and grad_x f_hat (3, K) at normalised x (3, K), extended outside the
         domain (Eq. 3.37-3.40/3.51 with the C^1 blending of :mod:`.projection`)."""
         tau = self.tau
+        if self.cp and self._cpk is not None:
+            return self._cpk.cp_pairs(self._fac_t, self.rank, self._order64, self._cmb, tau,
+                                      link, x)
+        if self._dk is not None:
+            return self._dense_compiled(x, link)
         if self.projection == "sphere":
             r2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
             out = r2 > 1.0
@@ -313,6 +384,9 @@ class PairEvaluator:
         :meth:`_normalised`)."""
         if self.projection != "sphere":
             return self._normalised(x, link)[0]
+        if self.cp and self._cpk is not None:
+            return self._cpk.cp_pairs(self._fac_t, self.rank, self._order64, self._cmb,
+                                      self.tau, link, x, grad=False)[0]
         if r2 is None:
             r2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
         out = r2 > 1.0
