@@ -353,6 +353,14 @@ def run(quick: bool = False) -> dict[str, Any]:
     }
     for n in orders:
         out["orders"][str(n)] = _order(n, quick, cache)
+    # which orders meet each of the targets (the per-order flags, gathered)
+    done = {k: v for k, v in out["orders"].items() if "missing" not in v}
+    out["targets"] = {
+        "accuracy_orders": [int(k) for k, v in done.items() if v["meets_accuracy_target"]],
+        "speedup_100x_orders": [int(k) for k, v in done.items() if v["meets_speed_target"]],
+        "cp16_orders": [int(k) for k, v in done.items() if v["cp16_meets_target"]],
+        "cp16_query_orders": [int(k) for k, v in done.items() if v["cp16_query_meets_target"]],
+    }
     out["seconds"] = time.perf_counter() - t0
     return out
 

@@ -70,8 +70,9 @@ except ImportError:  # pragma: no cover
 AVAILABLE = numba is not None
 
 
-def _jit(fn: Any, fastmath: bool = False) -> Any:
-    """``numba.njit(cache=True)``, in-memory only where no cache directory is writable."""
+def _jit(fn: Any, fastmath: bool | set[str] = False) -> Any:
+    """``numba.njit(cache=True)``, in-memory only where no cache directory is writable;
+    ``fastmath``: numba's flag or set of LLVM fast-math flags."""
     if numba is None:  # pragma: no cover
         return None
     try:

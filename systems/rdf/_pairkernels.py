@@ -164,7 +164,9 @@ def _cp_pairs(fac: np.ndarray, rank: int, order: np.ndarray, cmb: np.ndarray, ta
                 g[2, k] = (gz - x2 * gn) / rad + x2
 
 
-_cp_pairs_jit = _jit(_cp_pairs, fastmath=True) if AVAILABLE else None
+# reassociation (vectorised rank sums) and contraction to FMA, but NaN/inf semantics kept
+_FAST = {"reassoc", "contract", "nsz", "arcp"}
+_cp_pairs_jit = _jit(_cp_pairs, fastmath=_FAST) if AVAILABLE else None
 
 
 def cp_pairs(fac: np.ndarray, rank: int, order: np.ndarray, cmb: np.ndarray, tau: float,
@@ -270,8 +272,8 @@ def _dense_finish(f: np.ndarray, bx: np.ndarray, x: np.ndarray, tau: float, n_ou
             g[2, k] = (gz - x2 * gn) / rad + x2
 
 
-_dense_bases_jit = _jit(_dense_bases, fastmath=True) if AVAILABLE else None
-_dense_finish_jit = _jit(_dense_finish, fastmath=True) if AVAILABLE else None
+_dense_bases_jit = _jit(_dense_bases, fastmath=_FAST) if AVAILABLE else None
+_dense_finish_jit = _jit(_dense_finish, fastmath=_FAST) if AVAILABLE else None
 
 
 def dense_bases(order: np.ndarray, cmb: np.ndarray, link: np.ndarray, x: np.ndarray,
