@@ -312,6 +312,71 @@ def prepare(weights: np.ndarray, orders: np.ndarray) -> KernelData:
     return KernelData(weights, orders)
 
 
+def _project_unit(x0: float, x1: float, x2: float) -> tuple[float, float, float, bool, float]:
+    """pi(x) = x / |x| outside the unit ball (Eq. 3.37-3.39), else x: (pi(x), outside, |x|
+    or 1)."""
+    r2 = x0 * x0 + x1 * x1 + x2 * x2
+    if r2 > 1.0:
+        rad = np.sqrt(r2)
+        return x0 / rad, x1 / rad, x2 / rad, True, rad
+    return x0, x1, x2, False, 1.0
+
+
+def _bases3(o: int, cmb: np.ndarray, x0: float, x1: float, x2: float, tp: np.ndarray,
+            b: np.ndarray) -> None:
+    """b[0:3, :]: the order-o bases (Eq. 3.32) of the three axes at normalised x,
+    C(o-1, n) t^n (1 - t)^(o-1-n) as in fast.basis0, zero past o; from power tables in the
+    scratch tp (6, >= o) (rows 0-2: t^n, rows 3-5: (1 - t)^n)."""
+    t0 = (x0 - D_MIN) / _SPAN
+    t1 = (x1 - D_MIN) / _SPAN
+    t2 = (x2 - D_MIN) / _SPAN
+    s0 = 1.0 - t0
+    s1 = 1.0 - t1
+    s2 = 1.0 - t2
+    for ax in range(6):
+        tp[ax, 0] = 1.0
+    for n in range(1, o):
+        tp[0, n] = tp[0, n - 1] * t0
+        tp[1, n] = tp[1, n - 1] * t1
+        tp[2, n] = tp[2, n - 1] * t2
+        tp[3, n] = tp[3, n - 1] * s0
+        tp[4, n] = tp[4, n - 1] * s1
+        tp[5, n] = tp[5, n - 1] * s2
+    for n in range(o):
+        cn = cmb[o, n]
+        m = o - 1 - n
+        b[0, n] = tp[0, n] * tp[3, m] * cn
+        b[1, n] = tp[1, n] * tp[4, m] * cn
+        b[2, n] = tp[2, n] * tp[5, m] * cn
+    for n in range(o, b.shape[1]):
+        b[0, n] = 0.0
+        b[1, n] = 0.0
+        b[2, n] = 0.0
+
+
+def _extend(val: float, gx: float, gy: float, gz: float, hx: float, hy: float, hz: float,
+            x0: float, x1: float, x2: float, rad: float, tau: float
+            ) -> tuple[float, float, float, float]:
+    """Value and gradient (normalised) of the spherical extension at a point outside the
+    unit ball, from the field's value ``val``, gradient g and H n (hx, hy, hz; unused if
+    tau = 0) at pi(x) = (x0, x1, x2), |x| = ``rad``: Eq. 3.40/3.62 (tau = 0) or the C^1
+    blending of :mod:`.projection` (grad g_n = H n + (I - n n^T) g on the unit ball)."""
+    d = rad - 1.0
+    gn = x0 * gx + x1 * gy + x2 * gz  # normal derivative at pi(x)
+    if tau > 0:
+        e = np.exp(-d / tau)
+        beta = tau * (1.0 - e)
+        i0 = gx + beta * (hx + (gx - x0 * gn))  # inner = grad + beta grad g_n
+        i1 = gy + beta * (hy + (gy - x1 * gn))
+        i2 = gz + beta * (hz + (gz - x2 * gn))
+        ni = x0 * i0 + x1 * i1 + x2 * i2
+        f = 1.0 + (gn - 1.0) * e  # J^T inner + (1 + (g - 1) beta') n, J = (I - n n^T) / |x|
+        return (val + d + (gn - 1.0) * beta, (i0 - x0 * ni) / rad + f * x0,
+                (i1 - x1 * ni) / rad + f * x1, (i2 - x2 * ni) / rad + f * x2)
+    return (val + d, (gx - x0 * gn) / rad + x0, (gy - x1 * gn) / rad + x1,  # Eq. (3.40, 3.62)
+            (gz - x2 * gn) / rad + x2)
+
+
 def _pair_value(wt: np.ndarray, li: int, o: int, cmb: np.ndarray, dmt: np.ndarray,
                 tau: float, x0: float, x1: float, x2: float, r2: float, b: np.ndarray,
                 db: np.ndarray, tp: np.ndarray, a: np.ndarray, c: np.ndarray) -> float:
@@ -331,33 +396,7 @@ def _pair_value(wt: np.ndarray, li: int, o: int, cmb: np.ndarray, dmt: np.ndarra
         x0 = x0 / r
         x1 = x1 / r
         x2 = x2 / r
-    t0 = (x0 - D_MIN) / _SPAN
-    t1 = (x1 - D_MIN) / _SPAN
-    t2 = (x2 - D_MIN) / _SPAN
-    s0 = 1.0 - t0
-    s1 = 1.0 - t1
-    s2 = 1.0 - t2
-    # the order-o bases (Eq. 3.32) of the three axes, C(o-1, n) t^n (1 - t)^(o-1-n) as in
-    # fast.basis0, from power tables (tp[0:3]: t^n, tp[3:6]: (1 - t)^n)
-    for ax in range(6):
-        tp[ax, 0] = 1.0
-    for n in range(1, o):
-        tp[0, n] = tp[0, n - 1] * t0
-        tp[1, n] = tp[1, n - 1] * t1
-        tp[2, n] = tp[2, n - 1] * t2
-        tp[3, n] = tp[3, n - 1] * s0
-        tp[4, n] = tp[4, n - 1] * s1
-        tp[5, n] = tp[5, n - 1] * s2
-    for n in range(o):
-        cn = cmb[o, n]
-        m = o - 1 - n
-        b[0, n] = tp[0, n] * tp[3, m] * cn
-        b[1, n] = tp[1, n] * tp[4, m] * cn
-        b[2, n] = tp[2, n] * tp[5, m] * cn
-    for n in range(o, nn):
-        b[0, n] = 0.0
-        b[1, n] = 0.0
-        b[2, n] = 0.0
+    _bases3(o, cmb, x0, x1, x2, tp, b)
     if not outside:
         for q in range(nn2):
             a[0, q] = 0.0
@@ -435,28 +474,8 @@ def _pair_full(wt: np.ndarray, li: int, o: int, cmb: np.ndarray, dmt: np.ndarray
     a (3, N^2) and c (6, N) are allocated here (called at most L times per query)."""
     nn = b.shape[1]
     nn2 = nn * nn
-    r2 = x0 * x0 + x1 * x1 + x2 * x2
-    outside = r2 > 1.0
-    r = 1.0
-    if outside:
-        r = np.sqrt(r2)
-        x0 = x0 / r
-        x1 = x1 / r
-        x2 = x2 / r
-    ts = ((x0 - D_MIN) / _SPAN, (x1 - D_MIN) / _SPAN, (x2 - D_MIN) / _SPAN)
-    for ax in range(3):
-        t = ts[ax]
-        sx = 1.0 - t
-        for n in range(nn):
-            b[ax, n] = 0.0
-        for n in range(o):
-            pt = 1.0
-            for _ in range(n):
-                pt *= t
-            ps = 1.0
-            for _ in range(o - 1 - n):
-                ps *= sx
-            b[ax, n] = pt * ps * cmb[o, n]
+    x0, x1, x2, outside, r = _project_unit(x0, x1, x2)
+    _bases3(o, cmb, x0, x1, x2, np.ones((6, nn)), b)
     for d in range(1, 3):  # Phi^(d) = Phi^(d-1) D / (d_max - d_min)
         for ax in range(3):
             for m in range(nn):
@@ -498,25 +517,10 @@ def _pair_full(wt: np.ndarray, li: int, o: int, cmb: np.ndarray, dmt: np.ndarray
     if not outside:
         g[0], g[1], g[2] = gx, gy, gz
         return v
-    d = r - 1.0
-    gn = x0 * gx + x1 * gy + x2 * gz  # normal derivative g(pi)
-    if tau > 0:
-        e = np.exp(-d / tau)
-        beta = tau * (1.0 - e)
-        # grad g_n = H n + (I - n n^T) grad (unit ball); inner = grad + beta grad g_n
-        i0 = gx + beta * (hxx * x0 + hxy * x1 + hxz * x2 + (gx - x0 * gn))
-        i1 = gy + beta * (hxy * x0 + hyy * x1 + hyz * x2 + (gy - x1 * gn))
-        i2 = gz + beta * (hxz * x0 + hyz * x1 + hzz * x2 + (gz - x2 * gn))
-        ni = x0 * i0 + x1 * i1 + x2 * i2
-        f = 1.0 + (gn - 1.0) * e
-        g[0] = (i0 - x0 * ni) / r + f * x0
-        g[1] = (i1 - x1 * ni) / r + f * x1
-        g[2] = (i2 - x2 * ni) / r + f * x2
-        return v + d + (gn - 1.0) * beta
-    g[0] = (gx - x0 * gn) / r + x0  # Eq. (3.62)
-    g[1] = (gy - x1 * gn) / r + x1
-    g[2] = (gz - x2 * gn) / r + x2
-    return v + d  # Eq. (3.40)
+    v, g[0], g[1], g[2] = _extend(v, gx, gy, gz, hxx * x0 + hxy * x1 + hxz * x2,
+                                  hxy * x0 + hyy * x1 + hyz * x2,
+                                  hxz * x0 + hyz * x1 + hzz * x2, x0, x1, x2, r, tau)
+    return v
 
 
 def _sift_down(heap: np.ndarray, key: np.ndarray, h: int, n: int) -> None:
@@ -779,6 +783,10 @@ def _finish(idx: np.ndarray, dk: np.ndarray, xk: np.ndarray, gk: np.ndarray,
 
 
 if numba is not None:
+    # small helpers of several kernels, inlined into each (numba IR inlining)
+    _project_unit = numba.njit(inline="always", cache=True)(_project_unit)
+    _bases3 = numba.njit(inline="always", cache=True)(_bases3)
+    _extend = numba.njit(inline="always", cache=True)(_extend)
     _bern_row = _jit(_bern_row)
     _subdivision = _jit(_subdivision)
     _boxes_min_jit = _jit(_boxes_min)

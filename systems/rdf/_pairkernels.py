@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._kernels import _jit
+from ._kernels import _bases3, _extend, _jit, _project_unit
 from .training import D_MAX, D_MIN
 
 __all__ = ["AVAILABLE", "cp_pairs", "dense_bases", "dense_finish"]
@@ -58,41 +58,13 @@ def _cp_pairs(fac: np.ndarray, rank: int, order: np.ndarray, cmb: np.ndarray, ta
     for k in range(k_n):
         li = link[k]
         o = order[li]
-        x0 = x[0, k]
-        x1 = x[1, k]
-        x2 = x[2, k]
-        r2 = x0 * x0 + x1 * x1 + x2 * x2
-        outside = r2 > 1.0
-        rad = 1.0
-        if outside:
-            rad = np.sqrt(r2)
-            x0 = x0 / rad
-            x1 = x1 / rad
-            x2 = x2 / rad
+        x0, x1, x2, outside, rad = _project_unit(x[0, k], x[1, k], x[2, k])
         # derivative orders of the factor products this pair needs
         if outside:
             nd = 3 if (grad and tau > 0) else 2
         else:
             nd = 2 if grad else 1
-        t0 = (x0 - D_MIN) / _SPAN
-        t1 = (x1 - D_MIN) / _SPAN
-        t2 = (x2 - D_MIN) / _SPAN
-        s0 = 1.0 - t0
-        s1 = 1.0 - t1
-        s2 = 1.0 - t2
-        for n in range(1, o):  # t^n (rows 0-2) and (1 - t)^n (rows 3-5)
-            tp[0, n] = tp[0, n - 1] * t0
-            tp[1, n] = tp[1, n - 1] * t1
-            tp[2, n] = tp[2, n - 1] * t2
-            tp[3, n] = tp[3, n - 1] * s0
-            tp[4, n] = tp[4, n - 1] * s1
-            tp[5, n] = tp[5, n - 1] * s2
-        for n in range(o):  # Eq. (3.32): C(o - 1, n) t^n (1 - t)^(o - 1 - n)
-            cn = cmb[o, n]
-            m = o - 1 - n
-            b[0, n] = tp[0, n] * tp[3, m] * cn
-            b[1, n] = tp[1, n] * tp[4, m] * cn
-            b[2, n] = tp[2, n] * tp[5, m] * cn
+        _bases3(o, cmb, x0, x1, x2, tp, b)
         m_c = nd * r_
         # a[ax, d R + r] = Phi_ax^(d)(x_ax)^T (factor r of axis ax)
         for ax in range(3):
@@ -124,20 +96,16 @@ def _cp_pairs(fac: np.ndarray, rank: int, order: np.ndarray, cmb: np.ndarray, ta
                 g[1, k] = gy
                 g[2, k] = gz
             continue
-        d = rad - 1.0
-        gn = x0 * gx + x1 * gy + x2 * gz  # normal derivative at pi(x)
+        if not grad:  # the value of the extension alone (no Hessian)
+            v[k] = _extend(val, gx, gy, gz, 0.0, 0.0, 0.0, x0, x1, x2, rad, tau)[0]
+            continue
+        hxx = 0.0
+        hyy = 0.0
+        hzz = 0.0
+        hxy = 0.0
+        hxz = 0.0
+        hyz = 0.0
         if tau > 0:
-            e = np.exp(-d / tau)
-            beta = tau * (1.0 - e)
-            v[k] = val + d + (gn - 1.0) * beta
-            if not grad:
-                continue
-            hxx = 0.0
-            hyy = 0.0
-            hzz = 0.0
-            hxy = 0.0
-            hxz = 0.0
-            hyz = 0.0
             for r in range(r_):
                 a0, a1, a2 = a[0, r], a[1, r], a[2, r]
                 d0, d1, d2 = a[0, r_ + r], a[1, r_ + r], a[2, r_ + r]
@@ -147,21 +115,9 @@ def _cp_pairs(fac: np.ndarray, rank: int, order: np.ndarray, cmb: np.ndarray, ta
                 hxy += d0 * d1 * a2
                 hxz += d0 * a1 * d2
                 hyz += a0 * d1 * d2
-            # grad g_n = H n + (I - n n^T) grad (unit ball); inner = grad + beta grad g_n
-            i0 = gx + beta * (hxx * x0 + hxy * x1 + hxz * x2 + (gx - x0 * gn))
-            i1 = gy + beta * (hxy * x0 + hyy * x1 + hyz * x2 + (gy - x1 * gn))
-            i2 = gz + beta * (hxz * x0 + hyz * x1 + hzz * x2 + (gz - x2 * gn))
-            ni = x0 * i0 + x1 * i1 + x2 * i2
-            f = 1.0 + (gn - 1.0) * e
-            g[0, k] = (i0 - x0 * ni) / rad + f * x0
-            g[1, k] = (i1 - x1 * ni) / rad + f * x1
-            g[2, k] = (i2 - x2 * ni) / rad + f * x2
-        else:
-            v[k] = val + d  # Eq. (3.40)
-            if grad:
-                g[0, k] = (gx - x0 * gn) / rad + x0  # Eq. (3.62)
-                g[1, k] = (gy - x1 * gn) / rad + x1
-                g[2, k] = (gz - x2 * gn) / rad + x2
+        v[k], g[0, k], g[1, k], g[2, k] = _extend(
+            val, gx, gy, gz, hxx * x0 + hxy * x1 + hxz * x2, hxy * x0 + hyy * x1 + hyz * x2,
+            hxz * x0 + hyz * x1 + hzz * x2, x0, x1, x2, rad, tau)
 
 
 # reassociation (vectorised rank sums) and contraction to FMA, but NaN/inf semantics kept
@@ -191,28 +147,16 @@ def _dense_bases(order: np.ndarray, cmb: np.ndarray, link: np.ndarray, x: np.nda
     pair is outside."""
     nn = b.shape[1]
     k_n = x.shape[1]
-    tp = np.ones((2, nn))
+    tp = np.ones((6, nn))
+    bk = np.zeros((3, nn))
     any_out = False
     for k in range(k_n):
-        o = order[link[k]]
-        x0 = x[0, k]
-        x1 = x[1, k]
-        x2 = x[2, k]
-        r2 = x0 * x0 + x1 * x1 + x2 * x2
-        sc = 1.0
-        if r2 > 1.0:
-            sc = 1.0 / np.sqrt(r2)
-            any_out = True
+        x0, x1, x2, outside, _ = _project_unit(x[0, k], x[1, k], x[2, k])
+        any_out = any_out or outside
+        _bases3(order[link[k]], cmb, x0, x1, x2, tp, bk)
         for ax in range(3):
-            t = (x[ax, k] * sc - D_MIN) / _SPAN
-            s = 1.0 - t
-            for n in range(1, o):
-                tp[0, n] = tp[0, n - 1] * t
-                tp[1, n] = tp[1, n - 1] * s
-            for n in range(o):
-                b[ax, n, k] = tp[0, n] * tp[1, o - 1 - n] * cmb[o, n]
-            for n in range(o, nn):
-                b[ax, n, k] = 0.0
+            for n in range(nn):
+                b[ax, n, k] = bk[ax, n]
     return any_out
 
 
@@ -248,28 +192,13 @@ def _dense_finish(f: np.ndarray, bx: np.ndarray, x: np.ndarray, tau: float, n_ou
             g[2, k] = gz
             continue
         rad = np.sqrt(r2)
-        x0 = x0 / rad
-        x1 = x1 / rad
-        x2 = x2 / rad
-        d = rad - 1.0
-        gn = x0 * gx + x1 * gy + x2 * gz  # normal derivative at pi(x)
-        if tau > 0:  # (the caller passes n_out = 7 then)
-            e = np.exp(-d / tau)
-            beta = tau * (1.0 - e)
-            v[k] = val + d + (gn - 1.0) * beta
-            i0 = gx + beta * (acc[4, k] - x0 * gn)  # inner = grad + beta grad g_n
-            i1 = gy + beta * (acc[5, k] - x1 * gn)
-            i2 = gz + beta * (acc[6, k] - x2 * gn)
-            ni = x0 * i0 + x1 * i1 + x2 * i2
-            fn = 1.0 + (gn - 1.0) * e
-            g[0, k] = (i0 - x0 * ni) / rad + fn * x0  # J^T inner + (1 + (g-1) beta') n
-            g[1, k] = (i1 - x1 * ni) / rad + fn * x1
-            g[2, k] = (i2 - x2 * ni) / rad + fn * x2
-        else:
-            v[k] = val + d  # Eq. (3.40)
-            g[0, k] = (gx - x0 * gn) / rad + x0  # Eq. (3.62)
-            g[1, k] = (gy - x1 * gn) / rad + x1
-            g[2, k] = (gz - x2 * gn) / rad + x2
+        hx = hy = hz = 0.0
+        if n_out == 7:  # H n = grad r - grad f at pi(x) = n
+            hx = acc[4, k] - gx
+            hy = acc[5, k] - gy
+            hz = acc[6, k] - gz
+        v[k], g[0, k], g[1, k], g[2, k] = _extend(val, gx, gy, gz, hx, hy, hz, x0 / rad,
+                                                  x1 / rad, x2 / rad, rad, tau)
 
 
 _dense_bases_jit = _jit(_dense_bases, fastmath=_FAST) if AVAILABLE else None
