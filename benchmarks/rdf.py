@@ -65,6 +65,22 @@ def _best_ms(fn: Callable[[], Any], passes: int) -> float:
     return best * 1e3
 
 
+def _paired_best_ms(fa: Callable[[], Any], fb: Callable[[], Any], passes: int
+                    ) -> tuple[float, float]:
+    """Best-of wall-clock [ms] of fa and of fb, run alternately ``passes`` times each."""
+    fa()
+    fb()
+    ba = bb = np.inf
+    for _ in range(passes):
+        t = time.perf_counter()
+        fa()
+        ba = min(ba, time.perf_counter() - t)
+        t = time.perf_counter()
+        fb()
+        bb = min(bb, time.perf_counter() - t)
+    return ba * 1e3, bb * 1e3
+
+
 def _accuracy(rdf, n_near: int, n_uniform: int, seed: int) -> dict[str, float]:
     from ura.systems.rdf.meshes import MeshSdf
     from ura.systems.rdf.training import band_samples
@@ -183,8 +199,8 @@ def _minima_cloud(rdf, q: np.ndarray, rng: np.random.Generator, n: int, near: in
     return np.concatenate([env, np.concatenate(pts)[:near]])
 
 
-def _cp_table(rdf, q: np.ndarray, p: np.ndarray, ranks: list[int], passes: int,
-              full_ms: float) -> list[dict[str, float]]:
+def _cp_table(rdf, q: np.ndarray, p: np.ndarray, ranks: list[int], passes: int
+              ) -> list[dict[str, float]]:
     """Per rank: the field-fitted CP (``RobotRdf.compress(rank=R)``, the reported error) and
     the thesis's weight fit (Eq. 3.82, ``*_eq382``) on the same points; one timing per rank
     (the evaluation cost depends on the rank only)."""
@@ -198,10 +214,15 @@ def _cp_table(rdf, q: np.ndarray, p: np.ndarray, ranks: list[int], passes: int,
     link = np.repeat(np.arange(len(x_wm)), len(p))
     p_m = np.concatenate([(p - x[:3, 3]) @ x[:3, :3] for x in x_wm])
 
-    def field_ms(r) -> float:
-        return _best_ms(lambda: r._pairs.evaluate(link, p_m), passes)
+    def field_fn(r) -> Callable[[], Any]:
+        return lambda: r._pairs.evaluate(link, p_m)
 
-    field_full_ms = field_ms(rdf)
+    def query_fn(r) -> Callable[[], Any]:
+        def run() -> None:
+            r._fk_cache = None
+            r.query(q, p)
+        return run
+
     np.testing.assert_allclose(rdf._pairs.evaluate(link, p_m)[0], d_full.ravel(), atol=1e-9)
 
     def rel_err(d: np.ndarray) -> float:
@@ -222,18 +243,17 @@ def _cp_table(rdf, q: np.ndarray, p: np.ndarray, ranks: list[int], passes: int,
                                for f, m in zip(fields.values(), rdf.weights.meshes,
                                                strict=True)]))
 
-        def run_cp(cp=cp) -> None:
-            cp._fk_cache = None
-            cp.query(q, p)
-
-        ms = _best_ms(run_cp, passes)
+        # full and CP timed alternately (best of each over the same window), so a load
+        # change on the machine hits both sides of the ratio
+        full_q, ms = _paired_best_ms(query_fn(rdf), query_fn(cp), passes)
+        field_full_ms, f_ms = _paired_best_ms(field_fn(rdf), field_fn(cp), 2 * passes)
         rows.append({"rank": r, "relative_error": rel_err(d_cp),
                      "max_abs_error_mm": float(np.abs(d_cp - d_full).max() * 1e3),
                      "relative_error_eq382": rel_err(d_th),
                      "max_abs_error_eq382_mm": float(np.abs(d_th - d_full).max() * 1e3),
                      "relative_weight_error_eq382": w_rel, "fit_s": fit_s,
-                     "query_ms": ms, "speedup_vs_full": full_ms / ms,
-                     "field_ms": (f_ms := field_ms(cp)), "field_full_ms": field_full_ms,
+                     "query_ms": ms, "full_query_ms": full_q, "speedup_vs_full": full_q / ms,
+                     "field_ms": f_ms, "field_full_ms": field_full_ms,
                      "field_speedup_vs_full": field_full_ms / f_ms})
     return rows
 
@@ -323,8 +343,7 @@ def _order(order: int, quick: bool, drake_cache: dict) -> dict[str, Any]:
 
     full_ms = _best_ms(full_q, passes)
     res["cp_full_query_ms"] = full_ms
-    res["cp"] = _cp_table(rdf, q, pn, [8, 16] if quick else [4, 8, 16, 24, 32], passes,
-                          full_ms)
+    res["cp"] = _cp_table(rdf, q, pn, [8, 16] if quick else [4, 8, 16, 24, 32], passes)
     r16 = next(r for r in res["cp"] if r["rank"] == 16)
     # Table 3.8 compares the field evaluation (its speed-up column); the whole query (FK,
     # transforms, extension, reductions: the same cost for both) is in speedup_vs_full
