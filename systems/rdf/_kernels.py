@@ -83,6 +83,14 @@ def _jit(fn: Any, fastmath: bool | set[str] = False) -> Any:
         return numba.njit(cache=False, fastmath=fastmath, nogil=True)(fn)
 
 
+def comb_table(n: int) -> np.ndarray:
+    """(n + 1, n): row o holds C(o - 1, i), i < o (the bases of every order up to n)."""
+    out = np.zeros((n + 1, n))
+    for o in range(1, n + 1):
+        out[o, :o] = comb(o - 1, np.arange(o))
+    return out
+
+
 class KernelData:
     """Static per-robot arrays of the kernel, built once from an :class:`~.link.SdfBatch`.
 
@@ -99,10 +107,9 @@ class KernelData:
         L, n = w.shape[0], w.shape[1]
         self.wt = np.ascontiguousarray(w.transpose(0, 3, 2, 1).reshape(L, n, n * n))
         self.order = np.asarray(orders, np.int64).copy()
-        self.comb = np.zeros((n + 1, n))
+        self.comb = comb_table(n)
         self.dmat = np.zeros((n + 1, n, n))
         for o in range(1, n + 1):
-            self.comb[o, :o] = comb(o - 1, np.arange(o))
             self.dmat[o, :o, :o] = derivative_matrix(o) / _SPAN
 
     def tables(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -39,7 +39,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.special import comb
 
-from ._kernels import normal_derivative_weights
+from ._kernels import comb_table, normal_derivative_weights
 from .bernstein import derivative_matrix
 from .link import SdfBatch
 from .projection import ellipsoid_project, extend_outside
@@ -76,14 +76,6 @@ def basis0(t: np.ndarray, order: int) -> np.ndarray:
             np.multiply(pw[i - 1], ts, out=pw[i])
     out = pw[:, 0] * pw[::-1, 1]
     out *= c
-    return out
-
-
-def _comb_table(n: int) -> np.ndarray:
-    """(n + 1, n): row o holds C(o - 1, i), i < o (the bases of every order up to n)."""
-    out = np.zeros((n + 1, n))
-    for o in range(1, n + 1):
-        out[o, :o] = comb(o - 1, np.arange(o))
     return out
 
 
@@ -145,7 +137,7 @@ class PairEvaluator:
                     self._cpk = _pairkernels
                     self._fac_t = np.ascontiguousarray(self.fac.transpose(0, 1, 3, 2))
                     self._order64 = self.orders.astype(np.int64)
-                    self._cmb = _comb_table(n)
+                    self._cmb = comb_table(n)
         else:
             self.w_g = np.zeros((L, len(_VAL_GRAD) * n, n * n))
             self.w_h = np.zeros((L, len(_ALL) * n, n * n))
@@ -166,7 +158,7 @@ class PairEvaluator:
                 if _pairkernels.AVAILABLE:
                     self._dk = _pairkernels
                     self._order64 = self.orders.astype(np.int64)
-                    self._cmb = _comb_table(n)
+                    self._cmb = comb_table(n)
                     # value, gradient and the gradient of r = x . grad f (Euler operator:
                     # the same order, normal_derivative_weights), (L, 7 N, N^2)
                     self.w_7 = np.zeros((L, 7 * n, n * n))
