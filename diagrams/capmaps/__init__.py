@@ -1,0 +1,1 @@
+"""Capability maps' applications: the ura capmap command and its Meshcat views."""

@@ -1,0 +1,1 @@
+"""Production-cell applications: wire harness assembly, cable warehouse fill / unload."""

@@ -1,0 +1,1 @@
+"""Production cells (thesis Sec. 1.2, 1.5): wire-harness configuration and planning, EPLAN cable warehouse."""
