@@ -1,0 +1,169 @@
+"""Explicit fixed-step integration of the cable and its stability (thesis Sec. 3.1.3, Table 3.1).
+
+The thesis's setting is a fixed-step explicit scheme; we take the semi-implicit (symplectic)
+Euler step that PhysX (Isaac Sim) and ODE (Gazebo) use for particles::
+
+    v_{k+1} = v_k + dt a(x_k, v_k),   x_{k+1} = x_k + dt v_{k+1}.
+
+For one linear mode ``x'' + gamma x' + lambda x = 0`` (gamma = k_d / m, lambda an eigenvalue of
+the mass-normalised stiffness M^-1 K) the step is stable iff ``lambda dt^2 + 2 gamma dt < 4``
+(trace/determinant of the 2x2 step matrix), so the largest stable step is
+``dt_max = (sqrt(gamma^2 + 4 lambda_max) - gamma) / lambda_max`` (``2 / omega_max`` without
+damping). :func:`explicit_step_bound` computes it from the Hessian of the elastic energy at
+the initial configuration (exact gradient, central differences), or from a Gershgorin bound.
+
+Instability criterion (:func:`simulate_explicit`): the state turns non-finite, a segment is
+stretched beyond twice its rest length, or the mechanical energy (kinetic + elastic +
+gravity) rises above its initial value by more than ``energy_tol`` x (M g L) (without input,
+with fixed anchors, it can only fall, bar the O(dt^2) oscillation of the symplectic step).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ura.systems.tp._csolver import jit
+
+from .model import CableParams, elastic_energy, elastic_gradient, forces_into, params_arrays
+
+__all__ = ["ExplicitRun", "explicit_step_bound", "stiffness_eigenvalue", "simulate_explicit",
+           "gershgorin_eigenvalue"]
+
+
+def _hessian(x0: np.ndarray, pa: np.ndarray, idx: np.ndarray, ap: np.ndarray) -> np.ndarray:
+    """Hessian (3n, 3n) of the elastic energy [N/m]: central differences of the exact
+    gradient, symmetrised."""
+    n = x0.shape[0]
+    h = 1e-7 * max(pa[2], 1e-6)
+    H = np.zeros((3 * n, 3 * n))
+    for j in range(3 * n):
+        xp, xm = x0.copy(), x0.copy()
+        xp.reshape(-1)[j] += h
+        xm.reshape(-1)[j] -= h
+        H[:, j] = (elastic_gradient(xp, pa, idx, ap) - elastic_gradient(xm, pa, idx, ap)
+                   ).reshape(-1) / (2 * h)
+    return 0.5 * (H + H.T)
+
+
+def stiffness_eigenvalue(p: CableParams, x0: np.ndarray, anchor_idx: np.ndarray | None = None
+                         ) -> float:
+    """lambda_max of M^-1 K at ``x0`` (n, 3) [1/s^2], K the elastic Hessian (anchors at
+    their masses' positions, i.e. unstretched attachment springs)."""
+    pa = params_arrays(p)
+    idx = np.zeros(0, np.int64) if anchor_idx is None else np.asarray(anchor_idx, np.int64)
+    H = _hessian(np.asarray(x0, float), pa, idx, np.asarray(x0, float)[idx])
+    return float(np.linalg.eigvalsh(H)[-1]) / p.mass
+
+
+def gershgorin_eigenvalue(p: CableParams, anchored: bool = True) -> float:
+    """A closed-form upper bound of lambda_max [1/s^2]: Gershgorin's row sums of the straight
+    cable's stiffness (axial: 4 k_s; bending: the 1-4-6-4-1 stencil of k_b / l0^2, sum 16;
+    plus the attachment spring) over m."""
+    lam = 4.0 * p.k_s + 16.0 * p.k_b / p.segment_length**2
+    if anchored:
+        lam += p.attachment_stiffness
+    return lam / p.mass
+
+
+def explicit_step_bound(p: CableParams, x0: np.ndarray | None = None,
+                        anchor_idx: np.ndarray | None = None, method: str = "eig") -> float:
+    """Largest stable step [s] of the semi-implicit Euler scheme (module docstring);
+    ``method`` "eig" (Hessian at ``x0``, default a straight horizontal cable) or "gershgorin"."""
+    if method == "gershgorin":
+        lam = gershgorin_eigenvalue(p, anchored=anchor_idx is not None and len(anchor_idx) > 0)
+    else:
+        if x0 is None:
+            x0 = np.zeros((p.n, 3))
+            x0[:, 0] = np.arange(p.n) * p.segment_length
+        lam = stiffness_eigenvalue(p, x0, anchor_idx)
+    gamma = p.damping / p.mass
+    return (math.sqrt(gamma**2 + 4.0 * lam) - gamma) / lam
+
+
+@jit
+def _integrate(x: np.ndarray, v: np.ndarray, pa: np.ndarray, idx: np.ndarray, ap: np.ndarray,
+               dt: float, steps: int, record_every: int, e_limit: float, stretch_limit: float
+               ) -> tuple:
+    """Semi-implicit Euler, fixed anchors. Returns (steps done, failed flag, records (R, 8):
+    t, kinetic, elastic, gravity, dissipated, tip x, y, z)."""
+    n = x.shape[0]
+    m, grav = pa[0], pa[5]
+    av = np.zeros_like(ap)
+    f = np.empty_like(x)
+    fa = np.zeros_like(ap)
+    R = steps // record_every + 2
+    rec = np.full((R, 8), np.nan)
+    diss = 0.0
+    r = 0
+    for k in range(steps + 1):
+        pd = forces_into(x, v, pa, idx, ap, av, f, fa)
+        if k % record_every == 0 or k == steps:
+            kin = 0.0
+            zsum = 0.0
+            bad = False
+            for i in range(n):
+                zsum += x[i, 2]
+                for j in range(3):
+                    kin += v[i, j] * v[i, j]
+                    if not math.isfinite(x[i, j]) or not math.isfinite(v[i, j]):
+                        bad = True
+            kin *= 0.5 * m
+            if not bad:
+                for i in range(n - 1):
+                    d = x[i + 1] - x[i]
+                    if math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2) > stretch_limit * pa[2]:
+                        bad = True
+            el = elastic_energy(x, pa, idx, ap) if not bad else np.inf
+            mech = kin + el + m * grav * zsum
+            if bad or not math.isfinite(mech) or mech > e_limit:
+                if r < R:
+                    rec[r, 0] = k * dt
+                return k, True, rec[: r + 1]
+            if r < R:
+                rec[r, 0] = k * dt
+                rec[r, 1] = kin
+                rec[r, 2] = el
+                rec[r, 3] = m * grav * zsum
+                rec[r, 4] = diss
+                rec[r, 5:8] = x[n - 1]
+                r += 1
+        if k == steps:
+            break
+        for i in range(n):
+            for j in range(3):
+                v[i, j] += dt * f[i, j] / m
+                x[i, j] += dt * v[i, j]
+        diss += dt * pd
+    return steps, False, rec[:r]
+
+
+@dataclass
+class ExplicitRun:
+    """Outcome of :func:`simulate_explicit`: stable over the horizon, time of the instability
+    [s] (None if stable), records (R, 8) [t, E_kin, E_el, E_grav, E_diss, tip xyz]."""
+
+    stable: bool
+    seconds_to_instability: float | None
+    records: np.ndarray
+
+
+def simulate_explicit(p: CableParams, x0: np.ndarray, v0: np.ndarray, dt: float, horizon: float,
+                      anchor_idx: np.ndarray | None = None, record_dt: float = 1e-3,
+                      energy_tol: float = 0.01, stretch_limit: float = 2.0) -> ExplicitRun:
+    """Integrate with the semi-implicit Euler step ``dt`` [s] for ``horizon`` [s], anchors fixed
+    at the anchored masses' initial positions; instability as in the module docstring."""
+    pa = params_arrays(p)
+    idx = np.zeros(0, np.int64) if anchor_idx is None else np.asarray(anchor_idx, np.int64)
+    x, v = np.array(x0, float), np.array(v0, float)
+    ap = x[idx].copy()
+    kin = 0.5 * p.mass * float(np.sum(v * v))
+    e0 = kin + elastic_energy(x, pa, idx, ap) + p.mass * p.gravity * float(np.sum(x[:, 2]))
+    scale = p.total_mass * p.gravity * p.length
+    steps = int(round(horizon / dt))
+    every = max(1, int(round(record_dt / dt)))
+    done, failed, rec = _integrate(x, v, pa, idx, ap, float(dt), steps, every,
+                                   e0 + energy_tol * scale, stretch_limit)
+    return ExplicitRun(not failed, float(done * dt) if failed else None, rec)
