@@ -46,7 +46,13 @@ Per Bernstein order N in {8, 12, 16} (those whose weights exist in models/rdf/):
 
 Times are wall-clock best-of-several on one thread (set OMP_NUM_THREADS=1 for one-core
 numbers); speed-ups are ratios measured in the same run. ``quick=True``: N = 8 only, fewer
-points and passes, no 10x batch (< 60 s).
+points and passes, no 10x batch (< 60 s), and one tiny row of each thesis table.
+
+``tables=True`` (``ura bench rdf --tables``): thesis Tables 3.6 (spherical vs ellipsoidal
+extension, orders 8 and 16, 1e2-1e6 random points) and 3.7 (RDF vs Chamfer points, fitted
+inscribed sphere sets, exact-SDF voxel grids and fitted capsules at low / medium / high
+resolution against the exact mesh distance), our values beside the thesis's, instead of the
+timing run (:mod:`ura.systems.rdf.tables`; with ``quick``: the tiny rows only).
 """
 
 from __future__ import annotations
@@ -556,9 +562,18 @@ def _order(order: int, quick: bool, drake_cache: dict, heldout: dict) -> dict[st
     return res
 
 
-def run(quick: bool = False) -> dict[str, Any]:
+def _tables(quick: bool) -> dict[str, Any]:
+    from ura.systems.rdf.tables import thesis_tables
+
+    return thesis_tables(quick, Q_LO, Q_HI)
+
+
+def run(quick: bool = False, tables: bool = False) -> dict[str, Any]:
     """Run the benchmark (see the module docstring); returns a JSON-able dict."""
     t0 = time.perf_counter()
+    if tables:
+        return {"benchmark": "rdf", "quick": quick, "robot": "panda",
+                "tables": _tables(quick), "seconds": time.perf_counter() - t0}
     orders = (8,) if quick else ORDERS
     cache: dict = {}
     heldout: dict = {}
@@ -578,6 +593,8 @@ def run(quick: bool = False) -> dict[str, Any]:
         "cp16_orders": [int(k) for k, v in done.items() if v["cp16_meets_target"]],
         "cp16_query_orders": [int(k) for k, v in done.items() if v["cp16_query_meets_target"]],
     }
+    if quick:  # the thesis tables' smoke rows
+        out["tables"] = _tables(True)
     out["seconds"] = time.perf_counter() - t0
     return out
 
@@ -586,4 +603,4 @@ if __name__ == "__main__":  # pragma: no cover
     import json
     import sys
 
-    print(json.dumps(run(quick="--quick" in sys.argv), indent=1))
+    print(json.dumps(run(quick="--quick" in sys.argv, tables="--tables" in sys.argv), indent=1))
