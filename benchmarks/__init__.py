@@ -21,10 +21,11 @@ BENCHMARKS: dict[str, str] = {
 }
 
 
-def run_benchmark(name: str, quick: bool = False) -> dict[str, Any]:
-    """Run benchmark ``name``; raises KeyError listing the known benchmarks."""
+def run_benchmark(name: str, quick: bool = False, **options: Any) -> dict[str, Any]:
+    """Run benchmark ``name`` (``options``: its own keyword arguments, e.g. rdf's
+    ``tables``); raises KeyError listing the known benchmarks."""
     if name not in BENCHMARKS:
         raise KeyError(f"unknown benchmark '{name}'; known: {sorted(BENCHMARKS)}")
-    result = importlib.import_module(BENCHMARKS[name]).run(quick=quick)
+    result = importlib.import_module(BENCHMARKS[name]).run(quick=quick, **options)
     result.setdefault("benchmark", name)
     return result

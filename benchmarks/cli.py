@@ -21,6 +21,8 @@ def register(sub: argparse._SubParsersAction) -> Callable[[argparse.Namespace], 
     bench.add_argument("name", nargs="?", type=nonempty, help="benchmark name (omit to list them)")
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--quick", action="store_true", help="shorter run (for smoke tests)")
+    bench.add_argument("--tables", action="store_true",
+                       help="rdf only: thesis Tables 3.6 and 3.7 instead of the timing run")
     return run
 
 
@@ -35,8 +37,11 @@ def run(args: argparse.Namespace) -> int:
         else:
             print("\n".join(sorted(BENCHMARKS)))
         return 0
+    if getattr(args, "tables", False) and args.name != "rdf":
+        raise InputError("--tables is an option of `ura bench rdf` only")
     check_cache_env()
-    result = run_benchmark(args.name, quick=args.quick)
+    options = {"tables": True} if getattr(args, "tables", False) else {}
+    result = run_benchmark(args.name, quick=args.quick, **options)
     if args.json:
         print_json(result)
     else:
