@@ -1,0 +1,273 @@
+"""Compliant-tab (cantilever snap-fit) model of the warehouse clip (thesis Sec. 1.5.3-1.5.4).
+
+The clip (Fig. 1.36c) holds a cable end between two flexible ABS tabs. Each tab is a
+cantilever of length L, thickness t and width b, rooted on the clip walls and pointing
+inwards and down at the angle theta to the clip base (the design variable of Sec. 1.5.4:
+48, 65 or 77.7 deg); guide tabs above centre the cable, a grip hole below seats it. The
+gripper's fingertips push the cable down into the clip; the envelope of fingertips and cable
+(width w) must open the tab tips, gap g at rest, by Delta = (w - g) / 2 each.
+
+Force (Bayer snap-fit relations, with the tab itself as the ramp):
+
+- tab tip stiffness normal to the tab ``k = 3 E I / L^3``, ``I = b t^3 / 12``; a horizontal
+  tip force W moves the tip by ``W sin^2(theta) / k`` horizontally, so ``k_x = k / sin^2``;
+- the tab meets the insertion direction at the lead angle ``alpha = 90 deg - theta``; the
+  push that opens a tab by o against the friction mu is
+  ``P = k_x o (mu + tan alpha) / (1 - mu tan alpha)``;
+- while the envelope descends by s the tips open by ``s tan(alpha)``, until Delta (the
+  envelope's widest line at the tips): the force rises linearly to the peak
+  ``F = 2 k_x Delta (mu + tan alpha) / (1 - mu tan alpha)``, then snaps to zero; at the
+  seat (the limit tab, ``seat_depth`` below the snap) the envelope bottoms out.
+
+An off-centre envelope (offset e) opens the near tab by Delta + e and the far one by
+Delta - e: the peak force is the same, the near tab's root strain
+``eps = 3 t delta / (2 L^2)``, ``delta = (Delta + |e|) / sin(theta)``, is higher.
+
+Outcome of one insertion (a cable end into each of the two clips 55 mm apart), from the
+gripper's placement error (lateral e ~ N(0, sigma_e), yaw psi ~ N(0, sigma_psi): clip i sees
+``e +- (p/2) psi``) and the scatter of printed ABS (E, yield strain, friction):
+
+- missed: |e_i| beyond the guide tabs' capture -> the cable lands on the guides (failure);
+- overload: a tab's peak strain above its yield strain -> it yields and does not retain the
+  cable (failure);
+- misaligned (a success): the tabs centre the envelope against the lateral stiffness k_g of
+  the fingertip-held cable, ``y_i = e_i k_g / (k_g + 2 k_x)``; |y_i| above the grip hole's
+  tolerance -> the cable sits off its seat.
+
+The parameters (:class:`AbsMaterial`, :class:`ClipGeometry`, :class:`PlacementError`) are one
+set for all angles, stated assumptions (the thesis gives no dimensions of the tab): nothing
+is fitted per angle. Tables 1.4-1.5 are :data:`THESIS_FORCE_N` and :data:`THESIS_OUTCOMES`,
+for comparison only.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+#: Clip angles of Sec. 1.5.4 [deg].
+CLIP_ANGLES_DEG: tuple[float, ...] = (48.0, 65.0, 77.7)
+#: Table 1.4: insertion force [N] by angle and cable diameter [mm]: (mean, min, max).
+THESIS_FORCE_N: dict[float, dict[float, tuple[float, float, float]]] = {
+    48.0: {2.0: (36.5, 34.6, 41.2), 4.0: (37.1, 33.8, 40.5)},
+    65.0: {2.0: (21.0, 19.5, 22.0), 4.0: (21.2, 19.3, 22.5)},
+    77.7: {2.0: (6.3, 5.3, 8.4), 4.0: (6.7, 5.7, 8.0)},
+}
+#: Table 1.5 (40 tests per clip): (success rate, misalignment rate).
+THESIS_OUTCOMES: dict[float, tuple[float, float]] = {
+    48.0: (0.20, 0.0), 65.0: (1.00, 0.075), 77.7: (0.80, 0.30)}
+THESIS_TESTS = 40
+
+
+@dataclass(frozen=True)
+class AbsMaterial:
+    """3D-printed ABS. Nominal values of ABS data sheets; the CoVs are the part-to-part
+    scatter of printed parts (assumed)."""
+
+    youngs_modulus: float = 2.0e9  # E [Pa]
+    yield_strain: float = 0.025  # permissible short-term strain of ABS snap-fits [-]
+    friction: float = 0.35  # mu, ABS fingertips / PVC insulation on ABS [-]
+    youngs_cov: float = 0.05
+    yield_cov: float = 0.08
+    friction_cov: float = 0.10
+
+
+@dataclass(frozen=True)
+class ClipGeometry:
+    """One clip. Lengths [m]. Only ``angle_deg`` differs between the three clips."""
+
+    angle_deg: float = 65.0  # theta, tab to base
+    tab_length: float = 0.012  # L
+    tab_thickness: float = 0.0012  # t
+    tab_width: float = 0.008  # b
+    tip_gap: float = 0.002  # g, between the tab tips at rest
+    guide_capture: float = 0.003  # half-width the guide tabs capture
+    seat_depth: float = 0.003  # from the snap to the limit tab
+    seat_stiffness: float = 2.0e5  # bottoming on the limit tab [N/m]
+
+
+@dataclass(frozen=True)
+class PlacementError:
+    """The gripper's placement error at the clips and the fingertips' envelope."""
+
+    lateral_std: float = 0.5e-3  # sigma_e [m]: arm repeatability + cable in the fingertips
+    yaw_std_deg: float = 0.5  # sigma_psi [deg]
+    clip_pitch: float = 0.055  # p [m], the two clips of one cable
+    finger_envelope: float = 0.005  # w_f [m]: fingertips closed around the cable
+    lateral_stiffness: float = 5.0e3  # k_g [N/m] of the fingertip-held cable end
+    misalignment_tol: float = 0.25e-3  # off-seat tolerance of the grip hole [m]
+
+
+def lead_factor(angle_deg: float, friction: float) -> float:
+    """(mu + tan alpha) / (1 - mu tan alpha), alpha = 90 deg - theta (Bayer's push/deflection
+    force ratio); inf when the ramp self-locks."""
+    tan_a = math.tan(math.radians(90.0 - angle_deg))
+    den = 1.0 - friction * tan_a
+    return math.inf if den <= 0 else (friction + tan_a) / den
+
+
+def tab_stiffness(geom: ClipGeometry, youngs: float) -> tuple[float, float]:
+    """(k, k_x) [N/m]: tip stiffness normal to the tab and horizontal."""
+    inertia = geom.tab_width * geom.tab_thickness ** 3 / 12.0
+    k = 3.0 * youngs * inertia / geom.tab_length ** 3
+    return k, k / math.sin(math.radians(geom.angle_deg)) ** 2
+
+
+def opening(geom: ClipGeometry, cable_diameter: float, finger_envelope: float) -> float:
+    """Delta [m]: how far each tip must open for the envelope max(d, w_f) to pass."""
+    return max(0.0, 0.5 * (max(cable_diameter, finger_envelope) - geom.tip_gap))
+
+
+def tab_strain(geom: ClipGeometry, tip_opening: float) -> float:
+    """Root strain of a tab whose tip opened horizontally by ``tip_opening`` [m]."""
+    delta = tip_opening / math.sin(math.radians(geom.angle_deg))
+    return 3.0 * geom.tab_thickness * delta / (2.0 * geom.tab_length ** 2)
+
+
+def insertion_force(depth: np.ndarray, geom: ClipGeometry, cable_diameter: float,
+                    material: AbsMaterial | None = None, error: PlacementError | None = None,
+                    offset: float = 0.0) -> np.ndarray:
+    """Push force [N] vs insertion depth s [m] (from first contact), shape of ``depth``.
+
+    Rises as the tips open, snaps to zero at s* = Delta / tan(alpha), bottoms out on the
+    limit tab at s* + seat_depth. ``offset``: the envelope's lateral offset [m].
+    """
+    material = material or AbsMaterial()
+    error = error or PlacementError()
+    s = np.asarray(depth, dtype=float)
+    _, kx = tab_stiffness(geom, material.youngs_modulus)
+    big = opening(geom, cable_diameter, error.finger_envelope)
+    tan_a = math.tan(math.radians(90.0 - geom.angle_deg))
+    snap = big / tan_a
+    e = min(abs(offset), big)
+    near = np.clip(s * tan_a + e, 0.0, big + e)
+    far = np.clip(s * tan_a - e, 0.0, big - e)
+    force = kx * (near + far) * lead_factor(geom.angle_deg, material.friction)
+    force = np.where(s < snap, force, 0.0)
+    bottom = snap + geom.seat_depth
+    return np.where(s >= bottom, geom.seat_stiffness * (s - bottom), force)
+
+
+def peak_force(geom: ClipGeometry, cable_diameter: float, material: AbsMaterial | None = None,
+               error: PlacementError | None = None) -> float:
+    """The insertion force (the peak before the snap) [N]."""
+    material = material or AbsMaterial()
+    error = error or PlacementError()
+    _, kx = tab_stiffness(geom, material.youngs_modulus)
+    big = opening(geom, cable_diameter, error.finger_envelope)
+    return 2.0 * kx * big * lead_factor(geom.angle_deg, material.friction)
+
+
+def snap_depth(geom: ClipGeometry, cable_diameter: float,
+               error: PlacementError | None = None) -> float:
+    """Depth of the snap (peak force) from first contact [m]."""
+    error = error or PlacementError()
+    big = opening(geom, cable_diameter, error.finger_envelope)
+    return big / math.tan(math.radians(90.0 - geom.angle_deg))
+
+
+def force_limit(geom: ClipGeometry, cable_diameter: float,
+                material: AbsMaterial | None = None, error: PlacementError | None = None,
+                ) -> float:
+    """The clip's insertion-force limit [N]: the push at which a centred insertion strains
+    the tabs to the nominal yield strain (F grows with the strain at fixed geometry)."""
+    material = material or AbsMaterial()
+    error = error or PlacementError()
+    big = opening(geom, cable_diameter, error.finger_envelope)
+    nominal = peak_force(geom, cable_diameter, material, error)
+    strain = tab_strain(geom, big)
+    return nominal * material.yield_strain / strain if strain > 0 else math.inf
+
+
+@dataclass(frozen=True)
+class InsertionTrials:
+    """Monte Carlo outcome of ``n`` insertions (both ends of a cable) into one clip type."""
+
+    angle_deg: float
+    cable_diameter: float
+    n: int
+    mean_force_N: float
+    min_force_N: float
+    max_force_N: float
+    success_rate: float
+    misalignment_rate: float  # successful but off-seat, over all trials (as Table 1.5)
+    missed_rate: float
+    overload_rate: float
+    nominal_strain: float  # centred peak strain / yield strain
+
+    def to_dict(self) -> dict[str, float]:
+        return {k: getattr(self, k) for k in self.__dataclass_fields__}
+
+
+def _scatter(rng: np.random.Generator, mean: float, cov: float, size) -> np.ndarray:
+    return mean * np.clip(1.0 + cov * rng.standard_normal(size), 0.2, None)
+
+
+def simulate_insertions(geom: ClipGeometry, cable_diameter: float, n: int, seed: int,
+                        material: AbsMaterial | None = None,
+                        error: PlacementError | None = None) -> InsertionTrials:
+    """n seeded insertions of one cable (two clips, two tabs each); see the module text."""
+    material = material or AbsMaterial()
+    error = error or PlacementError()
+    rng = np.random.default_rng(seed)
+    lateral = error.lateral_std * rng.standard_normal(n)
+    yaw = math.radians(error.yaw_std_deg) * rng.standard_normal(n)
+    e = lateral[:, None] + np.array([-0.5, 0.5]) * error.clip_pitch * yaw[:, None]  # (n, 2)
+    youngs = _scatter(rng, material.youngs_modulus, material.youngs_cov, (n, 2))
+    mu = _scatter(rng, material.friction, material.friction_cov, (n, 2))
+    yield_strain = _scatter(rng, material.yield_strain, material.yield_cov, (n, 2, 2))
+    big = opening(geom, cable_diameter, error.finger_envelope)
+    # k_x and the lead factor scale with E and depend on mu: vectorised forms of
+    # tab_stiffness / lead_factor / peak_force
+    _, kx_unit = tab_stiffness(geom, 1.0)
+    kx = kx_unit * youngs  # (n, 2) [N/m]
+    tan_a = math.tan(math.radians(90.0 - geom.angle_deg))
+    den = 1.0 - mu * tan_a
+    lead = np.where(den > 0, (mu + tan_a) / np.where(den > 0, den, 1.0), np.inf)
+    forces = 2.0 * kx * big * lead
+    residual = e * error.lateral_stiffness / (error.lateral_stiffness + 2.0 * kx)
+    missed = np.any(np.abs(e) > geom.guide_capture, axis=1)
+    # (n, clip, tab): the near tab opens by Delta + |y|, the far one by Delta - |y|
+    y = np.minimum(np.abs(residual), big)
+    strain_near = np.stack([tab_strain(geom, 1.0) * (big + y),
+                            tab_strain(geom, 1.0) * (big - y)], axis=2)
+    overload = np.any(strain_near > yield_strain, axis=(1, 2)) & ~missed
+    success = ~missed & ~overload
+    off_seat = np.any(np.abs(residual) > error.misalignment_tol, axis=1)
+    per_trial = forces.mean(axis=1)
+    return InsertionTrials(
+        geom.angle_deg, cable_diameter, n, float(per_trial.mean()), float(per_trial.min()),
+        float(per_trial.max()), float(success.mean()), float((success & off_seat).mean()),
+        float(missed.mean()), float(overload.mean()),
+        tab_strain(geom, big) / material.yield_strain)
+
+
+def clip_table(n: int = 4000, seed: int = 0, material: AbsMaterial | None = None,
+               error: PlacementError | None = None, base: ClipGeometry | None = None,
+               ) -> list[dict[str, object]]:
+    """Tables 1.4-1.5 predicted: per angle and cable diameter (2, 4 mm), our values beside
+    the thesis's (the same geometry but the angle, the same seed per row)."""
+    base = base or ClipGeometry()
+    rows = []
+    for angle in CLIP_ANGLES_DEG:
+        geom = replace(base, angle_deg=angle)
+        for d_mm in (2.0, 4.0):
+            trials = simulate_insertions(geom, d_mm * 1e-3, n, seed, material, error)
+            mean, lo, hi = THESIS_FORCE_N[angle][d_mm]
+            success, misalign = THESIS_OUTCOMES[angle]
+            rows.append({
+                "angle_deg": angle, "cable_diameter_mm": d_mm, **trials.to_dict(),
+                "thesis_mean_force_N": mean, "thesis_min_force_N": lo,
+                "thesis_max_force_N": hi, "thesis_success_rate": success,
+                "thesis_misalignment_rate": misalign,
+                "force_limit_N": force_limit(geom, d_mm * 1e-3, material, error),
+            })
+    return rows
+
+
+__all__ = ["CLIP_ANGLES_DEG", "THESIS_FORCE_N", "THESIS_OUTCOMES", "THESIS_TESTS",
+           "AbsMaterial", "ClipGeometry", "InsertionTrials", "PlacementError", "clip_table",
+           "force_limit", "insertion_force", "lead_factor", "opening", "peak_force",
+           "simulate_insertions", "snap_depth", "tab_stiffness", "tab_strain"]
