@@ -18,6 +18,7 @@ BENCHMARKS: dict[str, str] = {
     "rdf": "ura.benchmarks.rdf",
     "ca": "ura.benchmarks.ca",
     "climber": "ura.benchmarks.climber",
+    "clips": "ura.benchmarks.clips",
 }
 
 
