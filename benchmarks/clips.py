@@ -5,8 +5,9 @@ Per clip angle (48, 65, 77.7 deg) and cable diameter (2, 4 mm): the mean / min /
 force over seeded Monte Carlo insertions, the success rate and the misalignment rate
 (:func:`ura.systems.cells.clips.simulate_insertions`: the placement error and the ABS scatter
 of :class:`~ura.systems.cells.clips.PlacementError` / :class:`~ura.systems.cells.clips.AbsMaterial`,
-one parameter set for every angle, nothing fitted per angle). Top-level per angle: the 2 mm
-row (Table 1.4's first column; Table 1.5 does not state the diameter). ``difference``: ours
+one parameter set for every angle, nothing fitted per angle). Keys: the angle, ``77_7`` for
+77.7 deg. Top-level per angle: the 2 mm row (Table 1.4's first column; Table 1.5 does not
+state the diameter). ``difference``: ours
 minus the thesis's; ``thesis_stderr``: the binomial standard error of the thesis's 40-trial
 rates, to judge a difference. ``ratios``: our mean force / the thesis's, per angle.
 
@@ -31,8 +32,9 @@ FULL_TRIALS = 4000
 QUICK_TRIALS = 400
 
 
-def _key(angle: float) -> str:
-    return f"{angle:g}"
+def _key(value: float) -> str:
+    """JSON key of an angle or diameter: 48 -> "48", 77.7 -> "77_7" (dotted key paths)."""
+    return f"{value:g}".replace(".", "_")
 
 
 def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
