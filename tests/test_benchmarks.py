@@ -46,6 +46,7 @@ REQUIRED: dict[str, list[str]] = {
                 "calibration.probing_run.closed_form.residual"],
     "climber": ["default_arm", "default_meets_thesis", "arms.no_reuse", "arms.posterior_shift",
                 "arms.hole_locator", "mismatch", "counting", "timing", "ratios"],
+    "clips": ["angles.48.mean_force_N", "angles.65.success_rate", "angles.77_7.misalignment_rate"],
 }
 
 
