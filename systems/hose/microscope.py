@@ -1,0 +1,278 @@
+"""The digital microscope's camera port: simulated (Drake RgbdSensor + thin-lens blur) or real.
+
+Every source outputs ``color_image`` (Drake ``ImageRgba8U``, (H, W, 4) uint8, alpha 255), the
+port the vision systems of :mod:`ura.systems.hose.microscope_control` read:
+
+* simulation: :func:`add_simulated_microscope` adds a ``RgbdSensor`` (``RenderEngineVtk``,
+  headless) looking along +Z_C at a white backlight plate, and a :class:`DepthOfFieldBlur` that
+  blurs the rendered colour image by the thin-lens circle of confusion of the hose face's distance
+  (read from the depth image: the median depth of the pixels in front of the backlight), see
+  :mod:`ura.systems.hose.vision`;
+* hardware: :class:`VideoCaptureSource` (an OpenCV ``VideoCapture`` device index or URL) or
+  :class:`ImageFolderSource` (the PNG/JPG files of a folder in name order, one per period, the
+  last one repeated; for replaying a recorded session or an emulated camera).
+
+How the simulated images are scaled so that the thesis's T_f = 400 (Algorithm 2) means the same:
+F = Var(Laplacian) (Eq. 1.16) grows with the share of edge pixels, their contrast and their
+sharpness, so it depends on resolution, field of view, intensity range and optics. The simulated
+microscope is fixed to: 640 x 480 px, 4.4 mm field width at the 100 mm focus distance (6.9 um
+per px at focus; the 2.5-3.2 mm sections fill 55-75 % of the width), 8-bit intensities with the
+blue hose at grey ~77 on a white (255) backlight, a f = 20 mm lens at f/16 and an in-focus point
+spread sigma_0 = 0.30 px. With these an in-focus section gives F ~ 450-700 (single / double
+lumen) and 1 mm of defocus F < 150, so T_f = 400 is reached only within a few tenths of a mm of
+focus, as on the thesis's images where the final F_c = 406.98 is just above T_f.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.geometry import (
+    Box,
+    ClippingRange,
+    ColorRenderCamera,
+    DepthRange,
+    DepthRenderCamera,
+    GeometryInstance,
+    MakeRenderEngineVtk,
+    PerceptionProperties,
+    RenderCameraCore,
+    RenderEngineVtkParams,
+    RenderLabel,
+    Rgba,
+    SceneGraph,
+)
+from pydrake.math import RigidTransform
+from pydrake.systems.framework import Context, DiagramBuilder, LeafSystem
+from pydrake.systems.sensors import CameraInfo, ImageDepth32F, ImageRgba8U, RgbdSensor
+
+from .vision import circle_of_confusion, defocus_blur
+
+RENDERER = "ura_microscope_vtk"
+BACKLIGHT_GAP = 0.08  # [m] backlight plate behind the focus plane
+
+
+@dataclass(frozen=True)
+class MicroscopeOptics:
+    """The simulated microscope (module docstring). SI units; pixels where named."""
+
+    width: int = 640
+    height: int = 480
+    field_width: float = 0.0040  # [m] object-side width of the image at s_focus
+    s_focus: float = 0.100  # [m] focus (working) distance
+    focal_length: float = 0.010  # [m]
+    f_number: float = 40.0  # aperture diameter A = f / N = 0.25 mm
+    sigma0_px: float = 0.25  # [px] in-focus point spread
+
+    @property
+    def pixel_at_focus(self) -> float:
+        """[m/px] object-side pixel size at the focus distance."""
+        return self.field_width / self.width
+
+    @property
+    def sensor_pitch(self) -> float:
+        """[m] sensor pixel pitch (thin-lens magnification f / (s_f - f))."""
+        return self.pixel_at_focus * self.focal_length / (self.s_focus - self.focal_length)
+
+    @property
+    def fov_y(self) -> float:
+        """[rad] vertical field of view of the pinhole camera."""
+        return 2.0 * math.atan(0.5 * self.pixel_at_focus * self.height / self.s_focus)
+
+    def coc_px(self, s: float) -> float:
+        """[px] thin-lens blur-disk diameter for the hose face at distance s [m]."""
+        return circle_of_confusion(s, self.s_focus, self.focal_length,
+                                   self.f_number) / self.sensor_pitch
+
+
+def rgba_value(rgb: np.ndarray) -> AbstractValue:
+    """An AbstractValue holding an ImageRgba8U of an (H, W, 3|4) uint8 array."""
+    img = np.asarray(rgb, np.uint8)
+    out = ImageRgba8U(img.shape[1], img.shape[0])
+    out.mutable_data[:, :, :3] = img[:, :, :3]
+    out.mutable_data[:, :, 3] = 255
+    return AbstractValue.Make(out)
+
+
+def image_array(image: ImageRgba8U) -> np.ndarray:
+    """(H, W, 3) uint8 RGB copy of a Drake colour image."""
+    return np.array(image.data[:, :, :3], np.uint8, copy=True)
+
+
+class DepthOfFieldBlur(LeafSystem):
+    """Thin-lens defocus of a rendered frame (module docstring; vision.defocus_blur).
+
+    Inputs: ``color_image`` (ImageRgba8U), ``depth_image`` (ImageDepth32F [m]).
+    Outputs: ``color_image`` (ImageRgba8U, blurred), ``object_distance`` (1,) [m] (the median
+    depth of the pixels in front of the backlight; the backlight distance when none).
+    No state (a pure function of the inputs, cached by Drake).
+    """
+
+    def __init__(self, optics: MicroscopeOptics) -> None:
+        super().__init__()
+        self.optics = optics
+        w, h = optics.width, optics.height
+        self._c = self.DeclareAbstractInputPort("color_image",
+                                                AbstractValue.Make(ImageRgba8U(w, h)))
+        self._d = self.DeclareAbstractInputPort("depth_image",
+                                                AbstractValue.Make(ImageDepth32F(w, h)))
+        self.DeclareAbstractOutputPort("color_image", lambda: AbstractValue.Make(
+            ImageRgba8U(w, h)), self._blur)
+        self.DeclareVectorOutputPort("object_distance", 1, lambda c, o: o.SetFromVector(
+            [self.distance(c)]))
+
+    def distance(self, context: Context) -> float:
+        depth = np.asarray(self._d.Eval(context).data)[:, :, 0]
+        far = self.optics.s_focus + BACKLIGHT_GAP - 0.01
+        near = depth[np.isfinite(depth) & (depth < far)]
+        return float(np.median(near)) if near.size else far + 0.01
+
+    def _blur(self, context: Context, out: AbstractValue) -> None:
+        rgba = np.asarray(self._c.Eval(context).data)
+        s = self.distance(context)
+        blurred = defocus_blur(rgba[:, :, :3], self.optics.coc_px(s), self.optics.sigma0_px)
+        img = out.get_mutable_value()
+        img.mutable_data[:, :, :3] = blurred
+        img.mutable_data[:, :, 3] = 255
+
+
+@dataclass
+class SimulatedMicroscope:
+    """What :func:`add_simulated_microscope` added: the sensor and the blur (its output 0 is
+    the microscope's ``color_image``)."""
+
+    sensor: RgbdSensor
+    blur: DepthOfFieldBlur
+    optics: MicroscopeOptics
+
+    def color_image_output_port(self):  # -> OutputPort
+        return self.blur.GetOutputPort("color_image")
+
+
+def add_simulated_microscope(builder: DiagramBuilder, scene_graph: SceneGraph,
+                             X_WC: RigidTransform, optics: MicroscopeOptics | None = None,
+                             name: str = "microscope") -> SimulatedMicroscope:
+    """Add the camera (frame C at X_WC, looking along +Z_C), a VTK renderer if missing, the
+    backlight plate at s_focus + 80 mm along +Z_C, and the thin-lens blur."""
+    optics = MicroscopeOptics() if optics is None else optics
+    if not scene_graph.HasRenderer(RENDERER):
+        scene_graph.AddRenderer(RENDERER, MakeRenderEngineVtk(RenderEngineVtkParams()))
+    src = scene_graph.RegisterSource(f"{name}_backlight")
+    plate = GeometryInstance(X_WC @ RigidTransform([0.0, 0.0, optics.s_focus + BACKLIGHT_GAP]),
+                             Box(0.3, 0.3, 0.002), f"{name}_backlight")
+    props = PerceptionProperties()
+    props.AddProperty("phong", "diffuse", Rgba(1.0, 1.0, 1.0, 1.0))
+    props.AddProperty("label", "id", RenderLabel(100))
+    gid = scene_graph.RegisterAnchoredGeometry(src, plate)
+    scene_graph.AssignRole(src, gid, props)
+    core = RenderCameraCore(RENDERER, CameraInfo(optics.width, optics.height, optics.fov_y),
+                            ClippingRange(0.005, 1.0), RigidTransform())
+    sensor = builder.AddNamedSystem(f"{name}_sensor", RgbdSensor(
+        SceneGraph.world_frame_id(), X_WC, ColorRenderCamera(core, False),
+        DepthRenderCamera(core, DepthRange(0.005, 1.0))))
+    builder.Connect(scene_graph.get_query_output_port(), sensor.query_object_input_port())
+    blur = builder.AddNamedSystem(f"{name}_dof", DepthOfFieldBlur(optics))
+    builder.Connect(sensor.color_image_output_port(), blur.GetInputPort("color_image"))
+    builder.Connect(sensor.depth_image_32F_output_port(), blur.GetInputPort("depth_image"))
+    return SimulatedMicroscope(sensor, blur, optics)
+
+
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
+
+
+class ImageFolderSource(LeafSystem):
+    """The images of a folder as a camera: frame k = sorted file k, one per ``period`` [s].
+
+    Output: ``color_image`` (ImageRgba8U; the last image is held after the end; every file must
+    have the first one's size). State: discrete frame index (advanced by a periodic update).
+    Raises ValueError naming the folder when it has no image or a file cannot be read.
+    """
+
+    def __init__(self, folder: str | Path, period: float = 0.5) -> None:
+        import cv2
+
+        super().__init__()
+        folder = Path(folder)
+        files = sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES) \
+            if folder.is_dir() else []
+        if not files:
+            raise ValueError(f"image folder {folder}: no {'/'.join(IMAGE_SUFFIXES)} files")
+        frames = []
+        for p in files:
+            bgr = cv2.imread(str(p), cv2.IMREAD_COLOR)
+            if bgr is None:
+                raise ValueError(f"image folder {folder}: cannot read {p.name}")
+            if frames and bgr.shape != frames[0].shape:
+                raise ValueError(f"image folder {folder}: {p.name} is {bgr.shape[1]}x"
+                                 f"{bgr.shape[0]}, the first image {frames[0].shape[1]}x"
+                                 f"{frames[0].shape[0]}")
+            frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+        self.files = tuple(files)
+        self._frames = tuple(rgba_value(f) for f in frames)
+        self._k = self.DeclareDiscreteState(1)
+        self.DeclarePeriodicDiscreteUpdateEvent(float(period), float(period), self._next)
+        h, w = frames[0].shape[:2]
+        self.DeclareAbstractOutputPort("color_image", lambda: AbstractValue.Make(
+            ImageRgba8U(w, h)), self._out, prerequisites_of_calc={self.xd_ticket()})
+
+    def _next(self, context: Context, state) -> None:
+        k = context.get_discrete_state(self._k).GetAtIndex(0)
+        state.get_mutable_discrete_state(self._k).SetAtIndex(
+            0, min(k + 1, len(self._frames) - 1))
+
+    def _out(self, context: Context, out: AbstractValue) -> None:
+        k = int(context.get_discrete_state(self._k).GetAtIndex(0))
+        out.SetFrom(self._frames[k])
+
+
+class VideoCaptureSource(LeafSystem):
+    """An OpenCV ``VideoCapture`` (device index or URL) as a camera, one grab per ``period``.
+
+    Output: ``color_image`` (ImageRgba8U of the last grabbed frame, converted BGR -> RGB).
+    State: abstract (the last frame and the count of failed grabs). The capture handle is the
+    device (a resource, like a serial port), not state. Raises ValueError naming the device when
+    it cannot be opened; a failed grab keeps the last frame and counts (``failed_grabs``).
+    """
+
+    def __init__(self, device: int | str, width: int = 640, height: int = 480,
+                 period: float = 0.1) -> None:
+        import cv2
+
+        super().__init__()
+        self.device = device
+        self._cap = cv2.VideoCapture(device)
+        if not self._cap.isOpened():
+            raise ValueError(f"camera {device!r}: cannot be opened by OpenCV VideoCapture")
+        self._cap.set(cv2.CAP_PROP_FRAME_WIDTH, width)
+        self._cap.set(cv2.CAP_PROP_FRAME_HEIGHT, height)
+        self._s = self.DeclareAbstractState(AbstractValue.Make(
+            (np.zeros((height, width, 3), np.uint8), 0)))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(float(period), 0.0, self._grab)
+        self.DeclareAbstractOutputPort("color_image", lambda: AbstractValue.Make(
+            ImageRgba8U(width, height)), self._out, prerequisites_of_calc={
+                self.all_state_ticket()})
+
+    def _grab(self, context: Context, state) -> None:
+        import cv2
+
+        frame, failed = context.get_abstract_state(0).get_value()
+        ok, bgr = self._cap.read()
+        if ok and bgr is not None:
+            frame = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        else:
+            failed += 1
+        state.get_mutable_abstract_state(0).set_value((frame, failed))
+
+    def failed_grabs(self, context: Context) -> int:
+        return int(context.get_abstract_state(0).get_value()[1])
+
+    def _out(self, context: Context, out: AbstractValue) -> None:
+        frame = context.get_abstract_state(0).get_value()[0]
+        out.SetFrom(rgba_value(frame))
+
+    def close(self) -> None:
+        self._cap.release()
