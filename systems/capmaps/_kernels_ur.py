@@ -69,19 +69,23 @@ def ur_fk_dh(q, dh, out):
 
 
 @nb.njit(cache=True)
-def _to_dh(rot, c, prm, t):
-    """Target (tool rotation rot (3,3), position c (3,)) in the model frames -> DH T (12,)."""
-    # T_dh = A @ T @ C with A = X_dh0_model, C = X_tool_dh6 (both rigid, prm[18:42]).
+def to_dh(rot, c, prm, t, off):
+    """Target (tool rotation rot (3,3), position c (3,)) in the model frames -> DH T (12,).
+
+    T_dh = A @ T @ C with A = X_dh0_model at prm[off:off+12] and C = X_tool_dh (the kinematic
+    flange in the tool frame) at prm[off+12:off+24], each rotation row-major then translation.
+    """
+    o = off - 18
     for i in range(3):
         # row i of (A_R @ rot)
-        a0, a1, a2 = prm[18 + 3 * i], prm[19 + 3 * i], prm[20 + 3 * i]
+        a0, a1, a2 = prm[o + 18 + 3 * i], prm[o + 19 + 3 * i], prm[o + 20 + 3 * i]
         r0 = a0 * rot[0, 0] + a1 * rot[1, 0] + a2 * rot[2, 0]
         r1 = a0 * rot[0, 1] + a1 * rot[1, 1] + a2 * rot[2, 1]
         r2 = a0 * rot[0, 2] + a1 * rot[1, 2] + a2 * rot[2, 2]
         pc = a0 * c[0] + a1 * c[1] + a2 * c[2]
         for j in range(3):
-            t[3 * i + j] = r0 * prm[30 + j] + r1 * prm[33 + j] + r2 * prm[36 + j]
-        t[9 + i] = r0 * prm[39] + r1 * prm[40] + r2 * prm[41] + pc + prm[27 + i]
+            t[3 * i + j] = r0 * prm[o + 30 + j] + r1 * prm[o + 33 + j] + r2 * prm[o + 36 + j]
+        t[9 + i] = r0 * prm[o + 39] + r1 * prm[o + 40] + r2 * prm[o + 41] + pc + prm[o + 27 + i]
 
 
 @nb.njit(cache=True)
@@ -175,7 +179,7 @@ def ur_reach_counts(centers, rots, prm):
         ok = np.empty(8, dtype=np.bool_)
         for i in range(ch * CHUNK, min(total, (ch + 1) * CHUNK)):
             b, p = i // np_, i % np_
-            _to_dh(rots[p], centers[b], prm, t)
+            to_dh(rots[p], centers[b], prm, t, 18)
             out[b, p] = ur_ik_dh(t, prm, q, ok, fk)
     return out
 
@@ -193,7 +197,7 @@ def ur_solve(centers, rots, prm):
         fk = np.empty(12)
         for i in range(ch * CHUNK, min(total, (ch + 1) * CHUNK)):
             b, p = i // np_, i % np_
-            _to_dh(rots[p], centers[b], prm, t)
+            to_dh(rots[p], centers[b], prm, t, 18)
             ur_ik_dh(t, prm, q[b, p], ok[b, p], fk)
     return q, ok
 

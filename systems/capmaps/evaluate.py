@@ -40,7 +40,7 @@ class VoxelBatch:
         sol_voxel: (S,) int64 voxel id of each admissible solution.
         sol_pose: (S,) int32 pose index 0..P-1 within its voxel.
         sol_branch: (S,) int16 IK branch id: UR 0..7 (4 shoulder + 2 wrist + elbow, see
-            :mod:`.ik_ur`); Panda 4 * (q7 grid index) + 0..3 (see :mod:`.ik_panda`).
+            :mod:`.ik_ur`); Panda 8 * (q7 grid index) + 0..7 (see :mod:`.ik_panda`).
         q: (S, n) float64 joint values [rad], model joint order.
         manip: (S,) Yoshikawa m (Eq. 3.91), None when not asked.
         M: (B,) mean m over the voxel's solutions (Eq. 3.92), NaN if none; None if not asked.
@@ -72,7 +72,7 @@ def _rotations(spec: MapSpec) -> np.ndarray:
 def solve_voxels(spec: MapSpec, voxel_ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """IK of every candidate pose of the voxels: q (B, P, K, n) [rad], ok (B, P, K) bool.
 
-    K = spec.branches (8 for the UR robots, 4 * q7_samples for the Panda); ``ok`` is the
+    K = spec.branches (8 for the UR robots, 8 * q7_samples for the Panda); ``ok`` is the
     feasibility mask (Eq. 3.85-3.86); q is undefined where ok is False.
     """
     ids = check_voxel_ids(spec, voxel_ids)

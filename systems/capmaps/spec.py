@@ -214,8 +214,8 @@ class MapSpec:
 
     @property
     def branches(self) -> int:
-        """IK branches per pose: 8 for the UR robots, 4 * q7_samples for the Panda."""
-        return 8 if self.kinematics.family == "ur" else 4 * self.q7_samples
+        """IK branches per pose: 8 for the UR robots, 8 * q7_samples for the Panda."""
+        return 8 if self.kinematics.family == "ur" else 8 * self.q7_samples
 
     def q7_grid(self) -> np.ndarray:
         """(q7_samples,) the Panda's q7 values [rad] (see the class docstring)."""
