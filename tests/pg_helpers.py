@@ -135,3 +135,18 @@ def db_url(kind: str, tmp_path: Path, request: pytest.FixtureRequest) -> str:
     if kind == "sqlite":
         return str(tmp_path / f"map_{uuid.uuid4().hex[:6]}.sqlite")
     return fresh_database(request.getfixturevalue("pg_server"))
+
+
+@pytest.fixture(autouse=False)
+def one_numba_thread() -> Iterator[None]:
+    """One numba thread for the test (restored after): the capability maps' tests run many
+    small batches on a shared 2-core machine, where numba's thread team costs more than it
+    gains (64 batches of 8 voxels: 0.04 s on 1 thread, 1.6 s on 2 under load, measured)."""
+    import numba
+
+    n = numba.get_num_threads()
+    numba.set_num_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(n)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from pg_helpers import db_url, pg_server  # noqa: F401  (the session fixture)
+from pg_helpers import db_url, one_numba_thread, pg_server  # noqa: F401  (fixtures)
 
 from ura.systems.capmaps.build import build_map
 from ura.systems.capmaps.db import KINEMATIC, open_store, storage_figures
@@ -15,6 +15,7 @@ from ura.systems.capmaps.poses import pose_rotations, voxel_center_of
 from ura.systems.capmaps.query import query_position, query_region, voxel_of
 from ura.systems.capmaps.spec import CapmapInputError, MapSpec
 
+pytestmark = pytest.mark.usefixtures("one_numba_thread")
 KINDS = ["sqlite", "postgresql"]
 # r = 6 over the UR5's reach cube: 216 voxels x 16 poses, a second to build
 SPEC = MapSpec("ur5", 6, 8, 2)
