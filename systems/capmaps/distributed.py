@@ -47,10 +47,14 @@ def _evaluate(spec: MapSpec, ids: np.ndarray, collision: Any) -> tuple[Any, floa
 
 
 def _remote_evaluate(spec_key: dict, ids: np.ndarray, scene: str | None) -> tuple[Any, float]:
-    """The Ray task: rebuild the spec and the collision scene in the worker (cheap, and
-    nothing unpicklable crosses the wire), then evaluate one batch."""
+    """The Ray task (one CPU): rebuild the spec and the collision scene in the worker (cheap,
+    and nothing unpicklable crosses the wire), then evaluate one batch."""
+    import numba
+
     from .build import make_collision
     from .spec import MapSpec as _MapSpec
+
+    numba.set_num_threads(1)  # the task holds one CPU: no thread team inside it
 
     key = dict(spec_key)
     key.pop("version", None)
@@ -65,7 +69,8 @@ def evaluate_batches(spec: MapSpec, batches: Sequence[tuple[int, np.ndarray]],
 
     ``env``: the collision environment built from ``scene`` in this process (serial mode);
     Ray workers build their own from ``scene``. With Ray at most ~2 tasks per CPU are in
-    flight, so the driver's memory stays bounded by a few batches.
+    flight, so the driver's memory stays bounded by a few batches. A Ray session already
+    open in this process (a notebook, a test) is used as is and left open.
     """
     if workers is None and ray_address is None:
         for b, ids in batches:
