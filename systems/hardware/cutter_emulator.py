@@ -1,0 +1,284 @@
+"""An emulated hose-cutter Arduino Uno (NEMA 17 + TB6600 + lead screw) on a pseudo-terminal.
+
+Written from the protocol description in ``ura.systems.hose.cutter_protocol`` (module
+docstring), independently of the host code: its own line parser and XOR checksum. 115200 8N1
+(the pty ignores the line speed).
+
+Emulated board: a step counter (``counter``, the board's belief) and the cart's physical position
+(``x_steps``; the endstop closes at x <= 0). At power-up the counter is 0, ``homed`` false and the
+cart somewhere on the sled (``start_mm``). Motions advance in real time at ``feed_mm_s`` (homing
+at ``homing_mm_s``): HOME runs towards the endstop until it closes (counter := 0, homed) or until
+stroke + 5 mm has been stepped (fault 2, endstop not found); MOVE runs to the target; CUT runs to
+``cut_mm`` and back. Faults, injected by the test:
+
+* :meth:`inject_stall` (``at_mm``): the cart jams when it reaches that physical position; the
+  board's stall input trips: fault 1, motor stopped, ``homed`` false;
+* ``endstop_ok = False``: the endstop never closes (broken wire): homing ends in fault 2;
+* :meth:`unplug` / :meth:`replug`: the USB cable (the pty and its symlink go away; a replug is a
+  new pty at the same path and a board reset, as an Uno resets when its port reopens);
+* :meth:`garble_replies` (n): the next n replies leave with one byte flipped (line noise);
+* :meth:`go_silent` (on): the board stops answering (a hung sketch).
+
+Repeated SEQ numbers are answered with the stored reply (retransmission, no second execution).
+:attr:`requests` and :attr:`replies` record the exact bytes in and out (replies as sent, i.e.
+garbled ones garbled).
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import threading
+import time
+
+from .pty import PtyLink
+
+STEPS_PER_MM = 200 * 8 / 1.0  # Eq. 1.10 with the board's compiled-in constants
+
+
+def _ck(body: bytes) -> bytes:
+    x = 0
+    for b in body:
+        x ^= b
+    return b"%02X" % x
+
+
+class CutterEmulator:
+    """Emulated cutter board on a pty (module docstring). ``port``: the path the host opens.
+
+    Args: stroke_mm, cut_mm [mm]; feed_mm_s, homing_mm_s [mm/s] (raise them to keep tests
+    short); start_mm: the cart's physical position at power-up; steps_per_mm (Eq. 1.10).
+    """
+
+    def __init__(self, stroke_mm: float = 30.0, cut_mm: float = 28.0, feed_mm_s: float = 2.5,
+                 homing_mm_s: float = 2.0, start_mm: float = 10.0,
+                 steps_per_mm: float = STEPS_PER_MM, link_name: str = "ttyCutter") -> None:
+        self.spm = float(steps_per_mm)
+        self.stroke = int(round(stroke_mm * self.spm))
+        self.cut_steps = int(round(cut_mm * self.spm))
+        self.feed = feed_mm_s * self.spm  # [steps/s]
+        self.homing_feed = homing_mm_s * self.spm
+        self.start_steps = int(round(start_mm * self.spm))
+        self.link = PtyLink(link_name)
+        self.endstop_ok = True
+        self.requests: list[bytes] = []
+        self.replies: list[bytes] = []
+        self._stall_at: int | None = None
+        self._garble = 0
+        self._silent = False
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._reset_board()
+
+    @property
+    def port(self) -> str:
+        return self.link.path
+
+    def _reset_board(self) -> None:
+        self.x_steps = self.start_steps if not hasattr(self, "x_steps") else self.x_steps
+        self.counter = 0
+        self.homed = False
+        self.fault = 0
+        self.cuts = 0
+        self._mode = "idle"  # idle | homing | move | cut_out | cut_back
+        self._target = 0
+        self._homing_stepped = 0.0
+        self._cut_return = 0
+        self._frac = 0.0
+        self._last_seq: int | None = None
+        self._last_reply = b""
+        self._buf = bytearray()
+        self._t_last = time.monotonic()
+
+    # ------------------------------------------------------------------ life cycle
+    def start(self) -> CutterEmulator:
+        self.link.plug()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="cutter-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self.link.close()
+
+    def __enter__(self) -> CutterEmulator:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    # ------------------------------------------------------------------ faults
+    def inject_stall(self, at_mm: float | None) -> None:
+        with self._lock:
+            self._stall_at = None if at_mm is None else int(round(at_mm * self.spm))
+
+    def garble_replies(self, n: int) -> None:
+        with self._lock:
+            self._garble = int(n)
+
+    def go_silent(self, on: bool = True) -> None:
+        with self._lock:
+            self._silent = bool(on)
+
+    def unplug(self) -> None:
+        with self._lock:
+            self.link.unplug()
+
+    def replug(self) -> None:
+        with self._lock:
+            self._reset_board()
+            self.link.plug()
+
+    @property
+    def busy(self) -> bool:
+        return self._mode != "idle"
+
+    @property
+    def position_mm(self) -> float:
+        """The board's counter in mm."""
+        return self.counter / self.spm
+
+    # ------------------------------------------------------------------ mechanics
+    def _advance(self, now: float) -> None:
+        dt = max(0.0, now - self._t_last)
+        self._t_last = now
+        if self._mode == "idle" or self.fault:
+            return
+        rate = self.homing_feed if self._mode == "homing" else self.feed
+        self._frac += rate * dt
+        n = int(self._frac)
+        self._frac -= n
+        for _ in range(n):
+            if not self._one_step():
+                break
+
+    def _one_step(self) -> bool:
+        """One microstep of the current motion; False when the motion ended."""
+        if self._mode == "homing":
+            if self.endstop_ok and self.x_steps <= 0:
+                self.counter, self.homed, self._mode = 0, True, "idle"
+                return False
+            if self._homing_stepped >= self.stroke + 5 * self.spm:
+                self.fault, self._mode = 2, "idle"
+                return False
+            self._homing_stepped += 1
+            self._move_cart(-1)
+            return self._mode != "idle"
+        if self.counter == self._target:
+            if self._mode == "cut_out":
+                self.cuts += 1
+                self._mode, self._target = "cut_back", self._cut_return
+                return True
+            self._mode = "idle"
+            return False
+        self._move_cart(1 if self._target > self.counter else -1)
+        return self._mode != "idle"
+
+    def _move_cart(self, d: int) -> None:
+        if self._stall_at is not None and self.x_steps == self._stall_at:
+            self.fault, self._mode, self.homed = 1, "idle", False  # jammed: stall input trips
+            return
+        if d < 0 and self.x_steps <= -20:  # the hard stop behind the endstop
+            return
+        self.counter += d
+        self.x_steps += d
+
+    # ------------------------------------------------------------------ protocol
+    def handle(self, line: bytes) -> bytes:
+        """The reply to one request line (without the seq replay, see :meth:`_serve`)."""
+        raw = line.rstrip(b"\r\n")
+        star = raw.rfind(b"*")
+        body = raw[:star] if star >= 0 else raw
+        toks = body.decode("ascii", "replace").split()
+        seq = toks[0] if toks and toks[0].isdigit() else "0"
+        if star < 0 or raw[star + 1:] != _ck(body):
+            return self._line(seq, "ERR", "BADCK")
+        if len(toks) < 2:
+            return self._line(seq, "ERR", "BADCMD")
+        verb, args = toks[1], toks[2:]
+        if verb == "STATUS" and not args:
+            return self._line(seq, "ST", str(self.counter), str(int(self.homed)),
+                              str(int(self.busy)), str(self.fault), str(self.cuts))
+        if verb == "STOP" and not args:
+            self._mode = "idle"
+            return self._line(seq, "OK")
+        if verb == "CLEAR" and not args:
+            self.fault, self._mode, self.homed = 0, "idle", False
+            return self._line(seq, "OK")
+        if verb not in ("HOME", "MOVE", "CUT") or len(args) != (verb == "MOVE"):
+            return self._line(seq, "ERR", "BADCMD")
+        if self.fault:
+            return self._line(seq, "ERR", "FAULT")
+        if self.busy:
+            return self._line(seq, "ERR", "BUSY")
+        if verb == "HOME":
+            self._mode, self._homing_stepped = "homing", 0.0
+            return self._line(seq, "OK")
+        if not self.homed:
+            return self._line(seq, "ERR", "NOTHOMED")
+        if verb == "CUT":
+            self._cut_return, self._target, self._mode = self.counter, self.cut_steps, "cut_out"
+            return self._line(seq, "OK")
+        try:
+            mm = float(args[0])
+        except ValueError:
+            return self._line(seq, "ERR", "BADCMD")
+        target = int(round(mm * self.spm))
+        if not 0 <= target <= self.stroke:
+            return self._line(seq, "ERR", "RANGE")
+        self._target, self._mode = target, "move"
+        return self._line(seq, "OK")
+
+    @staticmethod
+    def _line(seq: str, *words: str) -> bytes:
+        body = " ".join((seq, *words)).encode("ascii")
+        return body + b"*" + _ck(body) + b"\n"
+
+    def _serve(self, line: bytes) -> bytes | None:
+        self.requests.append(line)
+        if self._silent:
+            return None
+        head = line.split(b" ", 1)[0]
+        seq = int(head) if head.isdigit() else None
+        valid = b"*" in line and line.rstrip(b"\r\n")[-2:] == _ck(line.rstrip(b"\r\n")[:-3])
+        if valid and seq is not None and seq == self._last_seq:
+            reply = self._last_reply  # retransmission: the stored reply, no second execution
+        else:
+            reply = self.handle(line)
+            if valid:
+                self._last_seq, self._last_reply = seq, reply
+        if self._garble > 0:
+            self._garble -= 1
+            k = len(reply) // 2
+            reply = reply[:k] + bytes([reply[k] ^ 0x20]) + reply[k + 1:]
+        return reply
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            master = self.link.master
+            if master is None:
+                time.sleep(0.005)
+                continue
+            try:
+                r, _, _ = select.select([master], [], [], 0.002)
+            except (OSError, ValueError):
+                continue
+            with self._lock:
+                self._advance(time.monotonic())
+                if not r or self.link.master is None:
+                    continue
+                try:
+                    self._buf += os.read(master, 256)
+                except OSError:
+                    time.sleep(0.005)
+                    continue
+                while (nl := self._buf.find(b"\n")) >= 0:
+                    line, self._buf = bytes(self._buf[:nl + 1]), self._buf[nl + 1:]
+                    reply = self._serve(line)
+                    if reply is not None:
+                        self.replies.append(reply)
+                        os.write(master, reply)
