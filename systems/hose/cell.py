@@ -62,7 +62,7 @@ class BlockSpec:
     thickness: float = 0.020
     pin: float = 0.0
     depth: float = 0.060
-    half_size: float = 0.020
+    half_size: float = 0.035
 
 
 @dataclass(frozen=True)
@@ -143,13 +143,17 @@ class HoseCellModel(LeafSystem):
     (LOC_NAMES), captured block index (-1 none), tip (3,) [m], held].
     Discrete state (13,): tcp (3), held, location, hose grip point (3) when not held, tip
     offset in the grasp (3), captured block, previous gripper command; period ``period``.
+    Fault injection (the workflow's failure paths): ``hose_present=False`` (the collector is
+    empty), ``drop_depth`` [m] (the hose leaves the fingers that deep on a pin).
     """
 
     def __init__(self, layout: CellLayout, hose: HoseSpec, grasp: GraspSpec | None = None, *,
                  period: float = 0.02, speed: float = 0.25,
                  tcp0: np.ndarray | None = None, tip_offset_collector: np.ndarray = (0, 0, 0),
-                 start_held: bool = False, tip_offset0: np.ndarray = (0, 0, 0)) -> None:
+                 start_held: bool = False, tip_offset0: np.ndarray = (0, 0, 0),
+                 hose_present: bool = True, drop_depth: float = math.inf) -> None:
         super().__init__()
+        self._drop_depth = float(drop_depth)
         self._layout = layout
         self._hose = hose
         self._g = grasp or GraspSpec()
@@ -170,7 +174,8 @@ class HoseCellModel(LeafSystem):
         self._pressure = f[0] / self._area
         x0 = np.zeros(_NX)
         x0[_TCP:_TCP + 3] = layout.home if tcp0 is None else np.asarray(tcp0, float)
-        x0[_LOC] = LOC_HELD if start_held else LOC_COLLECTOR
+        x0[_LOC] = LOC_HELD if start_held else (LOC_COLLECTOR if hose_present
+                                                 else LOC_DROPPED)
         x0[_HELD] = 1.0 if start_held else 0.0
         x0[_GRIP:_GRIP + 3] = layout.collector
         x0[_OFF:_OFF + 3] = tip_offset0 if start_held else self._off_collector
@@ -245,6 +250,7 @@ class HoseCellModel(LeafSystem):
         if x[_HELD] > 0.5:
             self._capture_logic(x, tip_before)
             self._slip_logic(x)
+            self._drop_logic(x)
         x[_GPREV] = 1.0 if close else 0.0
         discrete_state.set_value(self._xd, x)
 
@@ -288,6 +294,14 @@ class HoseCellModel(LeafSystem):
         raw = self.force(x)
         if raw >= self._slip - 1e-9:
             x[_OFF] -= 0.5 * self._slip / (2 * self._k_sh + self._k_col)
+
+    def _drop_logic(self, x: np.ndarray) -> None:
+        """Fault injection ``drop_depth``: the hose is pulled out of the fingers once its tip is
+        that deep [m] in a block with a pin (it stays in the block)."""
+        i, pen, _ = self._nearest(self.tip(x))
+        if i >= 0 and int(x[_CAPT]) == i and self._blocks[i].pin > 0 and pen > self._drop_depth:
+            x[_GRIP:_GRIP + 3] = self.tip(x)
+            x[_HELD], x[_LOC], x[_CAPT] = 0.0, LOC_DROPPED, -1
 
     def _out_field(self, context: Context, value: Value) -> None:
         x = self._x(context)

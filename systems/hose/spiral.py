@@ -225,14 +225,16 @@ class SpiralSearchController(LeafSystem):
     """The spiral search as a LeafSystem (module docstring).
 
     Input ports: ``centroid`` (2,) [m] (pad frame, Eq. 1.3), ``tcp_state`` (3,) [m].
-    Output ports: ``tcp_desired`` (3,) [m]; ``gripper`` (1,) 1 = closed (the hose stays held);
+    Output ports: ``tcp_desired`` (3,) [m]; ``gripper`` (1,) 1 = closed (the hose stays held;
+    with ``release_when_done`` it opens once the search has ended, handing the hose over);
     ``status`` (5,) = [search phase (SEARCH_NAMES), point index, attempts, C_I [m], s [m]].
     Discrete state: [search phase, k, attempts, probe (PROBE_FIELDS), command (3,)], updated
     every ``params.probe.period``.
     """
 
     def __init__(self, params: SpiralParams, hole: np.ndarray, axis: np.ndarray = (1, 0, 0),
-                 lateral: np.ndarray = ((0, 1, 0), (0, 0, 1))) -> None:
+                 lateral: np.ndarray = ((0, 1, 0), (0, 0, 1)),
+                 release_when_done: bool = False) -> None:
         super().__init__()
         self._q = params
         self._pts = params.points()
@@ -248,9 +250,15 @@ class SpiralSearchController(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(params.probe.period, 0.0, self._update)
         self.DeclareVectorOutputPort("tcp_desired", 3, self._out_cmd,
                                      prerequisites_of_calc={self.xd_ticket()})
-        self.DeclareVectorOutputPort("gripper", 1, lambda c, o: o.SetFromVector([1.0]))
+        self._release = bool(release_when_done)
+        self.DeclareVectorOutputPort("gripper", 1, self._out_grip,
+                                     prerequisites_of_calc={self.xd_ticket()})
         self.DeclareVectorOutputPort("status", 5, self._out_status,
                                      prerequisites_of_calc={self.xd_ticket()})
+
+    def _out_grip(self, context: Context, output: BasicVector) -> None:
+        done = int(context.get_discrete_state(self._xd).value()[0]) != SEARCHING
+        output.SetFromVector([0.0 if (done and self._release) else 1.0])
 
     @property
     def points(self) -> np.ndarray:

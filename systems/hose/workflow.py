@@ -56,7 +56,8 @@ INSPECT_IDLE, INSPECT_RUNNING, INSPECT_OK, INSPECT_FOCUS_FAILED, INSPECT_DEFECT 
 _PH, _OC, _T, _GO, _NOGO, _UNIT, _ATT, _GRIP, _CUT, _CIT, _FIT, _FC = range(12)
 _CMD = 12
 _RET = 15  # (3,) retract point of SAFE
-_SUB = 18
+_SAFE = 18  # 1 once SAFE's retract is done (then home)
+_SUB = 19
 _NSUB = 3 + N_PROBE
 _NX = _SUB + _NSUB
 
@@ -89,7 +90,7 @@ class WorkflowSupervisor(LeafSystem):
     """Fig. 1.16 as one LeafSystem (module docstring). Discrete state (``_NX``,): [phase,
     outcome, time in phase, Go decision, No-Go decision, unit (0 Go, 1 No-Go, 2 cutter),
     spiral attempts, gripper, cut done, centring its, focus its, focus metric, command (3),
-    SAFE retract point (3), sub-behaviour state (spiral / Go-No-Go)]."""
+    SAFE retract point (3), SAFE retracted flag, sub-behaviour state (spiral / Go-No-Go)]."""
 
     def __init__(self, layout: CellLayout, params: WorkflowParams | None = None) -> None:
         super().__init__()
@@ -148,7 +149,7 @@ class WorkflowSupervisor(LeafSystem):
         ret = tcp.copy()
         name, sp, _ = self._unit(x)
         ret[0] = min(ret[0], self._grip_hole(name)[0] - sp.standoff)
-        x[_RET:_RET + 3] = ret
+        x[_RET:_RET + 3], x[_SAFE] = ret, 0.0
         self._go(x, "safe")
 
     def _move(self, x: np.ndarray, target: np.ndarray, tcp: np.ndarray, nxt: str) -> None:
@@ -175,8 +176,9 @@ class WorkflowSupervisor(LeafSystem):
             self._finish(x, ph, tcp)
         elif ph == "safe":
             ret = x[_RET:_RET + 3]
-            at_ret = np.linalg.norm(tcp[0] - ret[0]) < self._q.tol or tcp[0] < ret[0]
-            x[_CMD:_CMD + 3] = self._L.home if (at_ret and x[_T] > 0.1) else ret
+            if x[_SAFE] < 0.5 and np.linalg.norm(tcp - ret) < self._q.tol:
+                x[_SAFE] = 1.0  # out of every block: now home
+            x[_CMD:_CMD + 3] = self._L.home if x[_SAFE] > 0.5 else ret
         discrete_state.set_value(self._xd, x)
 
     def _prepare(self, x: np.ndarray, ph: str, tcp: np.ndarray, c: np.ndarray) -> None:
