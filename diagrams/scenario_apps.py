@@ -22,6 +22,7 @@ import dataclasses as dc
 import typing
 
 from .scenario_climber import ClimberSpec
+from .scenario_hose import HoseGoNoGo, HoseQcCell, HoseSpiralSearch
 from .scenario_tactile import TactileSpec
 from .scenario_tp import TaskPrioritySpec
 
@@ -200,10 +201,12 @@ class Climber(ClimberSpec):
 
 #: Every application, in the order `ura scenarios list` documents them: the registry.
 APP_TYPES: tuple[type, ...] = (JointTrajectory, BaseTracking, TaskPriority, TactileCalibration,
-                               ConnectorPull, CableAlignment, GraspAndLift, Climber)
+                               ConnectorPull, CableAlignment, GraspAndLift, Climber,
+                               HoseSpiralSearch, HoseGoNoGo, HoseQcCell)
 #: The type of a scenario's ``app`` field.
 App = typing.Union[JointTrajectory, BaseTracking, TaskPriority, TactileCalibration,  # noqa: UP007
-                   ConnectorPull, CableAlignment, GraspAndLift, Climber]
+                   ConnectorPull, CableAlignment, GraspAndLift, Climber,
+                   HoseSpiralSearch, HoseGoNoGo, HoseQcCell]
 assert set(typing.get_args(App)) == set(APP_TYPES)
 #: Application name -> its class (the YAML tag is the class name).
 APP_BY_NAME: dict[str, type] = {cls.NAME: cls for cls in APP_TYPES}
