@@ -32,6 +32,14 @@ class AppDiagram:
     metrics: Callable[[Logs], dict[str, Any]] = lambda data: {}
     plot: Callable[[Path, Logs, str], Path] | None = None
     extras: dict[str, Any] = field(default_factory=dict)
+    # An application too large for one diagram runs as consecutive batches of diagrams of the
+    # same shape (e.g. 160 grasp cells: Drake's direct-feedthrough analysis of one plant with
+    # n cells grows ~n^4 at Build): this AppDiagram is batch 0, ``build_batch(b)`` builds batch
+    # b = 1 .. batches - 1 (without a visualizer). Every batch logs under its own keys (and
+    # "time"); the runner merges the logs (:func:`merge_logs`) before ``metrics`` / ``plot``,
+    # which therefore see the whole run.
+    batches: int = 1
+    build_batch: Callable[[int], AppDiagram] | None = None
 
 
 def add_logger(builder: DiagramBuilder, port: OutputPort, name: str,
@@ -55,3 +63,22 @@ def collect_logs(app: AppDiagram, root_context: Context) -> Logs:
     data = {key: value[:count] for key, value in data.items()}
     data["time"] = times if times is not None else np.zeros(0)
     return data
+
+
+def merge_logs(parts: list[Logs]) -> Logs:
+    """The logs of consecutive batches (:attr:`AppDiagram.batches`) as one: every key once
+    (a key logged by two batches is a builder error), on the common time base of the batches
+    (they simulate the same span with the same log period, so their times agree; the shortest
+    one bounds the merge, as in :func:`collect_logs`)."""
+    if len(parts) == 1:
+        return parts[0]
+    count = min(len(p["time"]) for p in parts)
+    merged: Logs = {"time": parts[0]["time"][:count]}
+    for part in parts:
+        for key, value in part.items():
+            if key == "time":
+                continue
+            if key in merged:
+                raise ValueError(f"merge_logs: '{key}' is logged by two batches")
+            merged[key] = value[:count]
+    return merged

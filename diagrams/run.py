@@ -17,7 +17,7 @@ from pydrake.systems.analysis import Simulator
 
 from ura.systems.common.atomic_io import atomic_open, atomic_write_text
 
-from .app import AppDiagram, collect_logs
+from .app import AppDiagram, Logs, collect_logs, merge_logs
 from .applications import build_application
 from .replay import replay_summary
 from .scenario import Scenario
@@ -53,6 +53,28 @@ def wait_for_status(app: AppDiagram) -> None:
     station = app.station
     for name, ports in station.hardware_ports.items():
         wait_one(station.lcm, ports, station.robot(name).spec.startup_timeout)
+
+
+def _simulate(app: AppDiagram, simulator: Simulator, t_final: float, log_period: float,
+              bar: Any) -> tuple[Logs, float, BaseException | None]:
+    """Advance ``app``'s simulator to ``t_final`` in chunks (for the progress bar; chunk ends
+    are k * chunk, not a running sum, so the final time is exactly t_final). Returns its logs,
+    the time reached and the fault that stopped it (None when it finished): what was computed
+    before a fault is kept."""
+    fault: BaseException | None = None
+    try:
+        simulator.Initialize()
+        chunks = max(1, min(100, int(np.ceil(t_final / log_period)))) if t_final else 0
+        for k in range(1, chunks + 1):
+            t_next = t_final * k / chunks
+            before = simulator.get_context().get_time()
+            simulator.AdvanceTo(t_next)
+            if bar is not None:
+                bar.update(t_next - before)
+    except BaseException as exc:  # the caller writes what was computed, then re-raises
+        fault = exc
+    context = simulator.get_context()
+    return collect_logs(app, context), context.get_time(), fault
 
 
 def run_scenario(
@@ -96,37 +118,40 @@ def run_scenario(
     if recording:
         # Also update the live scene while recording, so --meshcat viewers see the run.
         station.visualizer.StartRecording(set_transforms_while_recording=True)
-    fault: BaseException | None = None
     wall0 = time.perf_counter()
-    bar = _progress(t_final, progress)
+    bar = _progress(t_final * app.batches, progress)
+    parts: list[Logs] = []
+    sim_time, simulated, fault = 0.0, 0.0, None
     try:
-        simulator.Initialize()
-        # Advance in chunks (for the progress bar); chunk ends are k * chunk, not a running
-        # sum, so the final time is exactly t_final.
-        chunks = max(1, min(100, int(np.ceil(t_final / scenario.log_period)))) if t_final else 0
-        for k in range(1, chunks + 1):
-            t_next = t_final * k / chunks
-            before = simulator.get_context().get_time()
-            simulator.AdvanceTo(t_next)
-            if bar is not None:
-                bar.update(t_next - before)
-    except BaseException as exc:  # keep what was computed, then re-raise
-        fault = exc
+        for b in range(app.batches):
+            try:
+                part = app if b == 0 else app.build_batch(b)  # type: ignore[misc]
+            except Exception as exc:  # keep the batches already run, then re-raise
+                fault = exc
+                break
+            logs, sim_time, fault = _simulate(
+                part, simulator if b == 0 else Simulator(part.diagram), t_final,
+                scenario.log_period, bar)
+            parts.append(logs)
+            simulated += sim_time
+            if fault is not None:
+                break
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - wall0
-    sim_time = simulator.get_context().get_time()
-    data = collect_logs(app, simulator.get_context())
+    data = merge_logs(parts)
     summary: dict[str, Any] = {
         "scenario": scenario.name,
         "backend": "hardware" if hardware else "simulation",
         "simulated_time_s": sim_time,
         "wall_time_s": wall,
-        "real_time_factor": sim_time / wall if wall > 0 else math.inf,
+        "real_time_factor": simulated / wall if wall > 0 else math.inf,
         "metrics": app.metrics(data),
         "outputs": {},
     }
+    if app.batches > 1:
+        summary["batches"] = {"count": app.batches, "run": len(parts)}
     if fault is not None:
         summary["fault"] = f"{type(fault).__name__}: {fault}"
     if outputs.log is not None:

@@ -17,6 +17,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.analysis import Simulator
 
 from ura.diagrams.app import collect_logs
+from ura.diagrams.run import run_scenario
 from ura.diagrams.scenario import load_scenario
 
 
@@ -25,6 +26,8 @@ def _run(builder, name: str, duration: float | None = None, **spec_overrides):
     if spec_overrides:
         sc.app = dataclasses.replace(sc.app, **spec_overrides)
     app = builder(sc)
+    if app.batches > 1:  # the runner runs every batch (AppDiagram.batches) and merges logs
+        return run_scenario(sc, duration=duration, progress=False)["metrics"]
     sim = Simulator(app.diagram)
     sim.Initialize()
     sim.AdvanceTo(duration if duration is not None else sc.duration)
@@ -103,6 +106,32 @@ def test_grasp_and_lift_small_run_reports_both_levels() -> None:
     by = {(t["object"], t["margin"]): t for t in m["trials"]}
     for obj in ("cable_r2", "al_tube"):
         assert by[(obj, 0.1)]["F_target_N"] > by[(obj, 0.0)]["F_target_N"]
+
+
+def test_grasp_and_lift_batches_compute_what_one_diagram_does(monkeypatch) -> None:
+    """A reproduction larger than CELLS_PER_BATCH runs as batches of their own plants (Build
+    cost): with 2 cells per batch, 4 cells give the per-trial results of one 4-cell diagram
+    (the cells never interact; seeds are global cell indices). Forces and slips agree to the
+    discrete contact solver's tolerance, not bit for bit: its convergence is judged over the
+    whole plant (all its cells' contacts at once), so the same cell converges to a slightly
+    different iterate in a 2-cell and in a 4-cell plant (measured: 6e-5 relative)."""
+    import ura.diagrams.tactile.grasp as grasp
+
+    overrides = dict(lift_trials=1, objects=["cable_r2", "al_tube"])
+    whole = _run(grasp.build_grasp_and_lift_diagram, "grasp_and_lift", **overrides)
+    monkeypatch.setattr(grasp, "CELLS_PER_BATCH", 2)
+    sc = load_scenario("grasp_and_lift")
+    sc.app = dataclasses.replace(sc.app, **overrides)
+    assert grasp.build_grasp_and_lift_diagram(sc).batches == 2
+    batched = run_scenario(sc, progress=False)
+    assert batched["batches"] == {"count": 2, "run": 2}
+    rows = batched["metrics"]["trials"]
+    assert len(rows) == len(whole["trials"]) == 4
+    for a, b in zip(rows, whole["trials"], strict=True):
+        assert (a["object"], a["margin"], a["success"]) == (b["object"], b["margin"],
+                                                            b["success"])
+        assert a["F_achieved_N"] == pytest.approx(b["F_achieved_N"], rel=2e-3)
+        assert a["max_slip_mm"] == pytest.approx(b["max_slip_mm"], rel=2e-2, abs=0.01)
 
 
 @pytest.mark.slow

@@ -206,81 +206,117 @@ def build_grasp_and_lift_diagram(scenario: Scenario, meshcat: Meshcat | None = N
         Ti = loop_integral_time(spec)
     except ValueError as exc:
         raise ScenarioError(str(exc)) from exc
+    if not hardware:
+        return _sim_app(scenario, meshcat, spec, trials, Ti)
+    from .hardware import HW_TIMING, grasp_cell, hardware_station
+
     builder = DiagramBuilder()
-    if hardware:
-        from .hardware import HW_TIMING, grasp_cell, hardware_station
-
-        station, hwo = hardware_station(scenario, hw, "grasp_and_lift", grasp_cell)
-        cell = hwo.extras["cell"]
-        timing = HW_TIMING
-        task = "lift" if station.devices.get("wrist") is not None else "hold"
-        cells = [(cell["radius"], cell["target_force"], 0.0, cell["hertz"])]
-        R_WP0, h, L = hwo.pad_kinematics
-    else:
-        timing = TaskTiming(lift=0.35, carry=0.35, hold=0.15)
-        station = _sim_station(scenario, meshcat, spec, trials, timing)
-        R_WP0, h, L = pad_kinematics(station.bench)
-        task = "lift"
-        cells = [(LIFT_OBJECTS[t.obj].radius, t.F_target, spec.force_noise_std, None)
-                 for t in trials]
+    station, hwo = hardware_station(scenario, hw, "grasp_and_lift", grasp_cell)
+    cell = hwo.extras["cell"]
+    task = "lift" if station.devices.get("wrist") is not None else "hold"
     builder.AddSystem(station.diagram)
-    period = scenario.log_period
-    loggers = {}
-    ctrls = {}
+    ctrls, loggers = _add_controllers(
+        builder, station, spec, [(cell["radius"], cell["target_force"], 0.0, cell["hertz"])],
+        hwo.pad_kinematics, HW_TIMING, task, Ti, scenario.log_period, offset=0, hardware=True)
+    for n in ("hertz_normal_force", "centroid", "finger_state", "fault"):
+        loggers[f"{n}_0"] = add_logger(builder, station.port(0, n), f"{n}_0",
+                                       scenario.log_period)
+    from .hardware import grasp_hardware_metrics
+
+    return AppDiagram(builder.Build(), station, controllers=ctrls,  # type: ignore[arg-type]
+                      loggers=loggers,
+                      metrics=lambda data: grasp_hardware_metrics(data, cell, spec),
+                      extras={"station": station, "cell": cell, "timing": HW_TIMING,
+                              "task": task, "t_final": HW_TIMING.total(task) + 0.05})
+
+
+def _add_controllers(builder: DiagramBuilder, station: Any, spec: TactileSpec,
+                     cells: list[tuple[float, float, float, Any]], pad: tuple, timing: TaskTiming,
+                     task: str, Ti: float, period: float, *, offset: int,
+                     hardware: bool) -> tuple[dict[str, Any], dict[str, Any]]:
+    """One TactileTaskController per cell (radius, target force, force noise, Hertz model or
+    None) wired to station cell k; controllers and loggers are keyed by the global cell index
+    ``offset + k`` (so batches' logs merge), and seeded by it."""
+    R_WP0, h, L = pad
+    loggers, ctrls = {}, {}
     for k, (radius, F_target, noise, hertz) in enumerate(cells):
-        ctrl = builder.AddNamedSystem(f"cell{k}.grasp", TactileTaskController(
-            radius, F_target, max_indentation=spec.lift_max_indentation if not hardware
-            else HW_PROBE_INDENTATION, R_WP0=R_WP0, h=h, pad_length=L, task=task,
+        g = offset + k
+        ctrl = builder.AddNamedSystem(f"cell{g}.grasp", TactileTaskController(
+            radius, F_target, max_indentation=HW_PROBE_INDENTATION if hardware
+            else spec.lift_max_indentation, R_WP0=R_WP0, h=h, pad_length=L, task=task,
             timing=timing, lift_height=spec.lift_height, carry_distance=spec.carry_distance,
-            force_noise_std=noise, integral_time=Ti, seed=spec.seed + k, hertz=hertz))
+            force_noise_std=noise, integral_time=Ti, seed=spec.seed + g, hertz=hertz))
         connect_controller(builder, station, k, ctrl)
-        ctrls[f"cell{k}"] = ctrl
-        loggers[f"task_{k}"] = add_logger(builder, ctrl.GetOutputPort("task_log"),
-                                          f"task_{k}", period)
-        loggers[f"wrist_{k}"] = add_logger(builder, station.port(k, "wrist_state"),
-                                           f"wrist_{k}", period)
-        if hardware:
-            for n in ("hertz_normal_force", "centroid", "finger_state", "fault"):
-                loggers[f"{n}_{k}"] = add_logger(builder, station.port(k, n), f"{n}_{k}",
-                                                 period)
-            continue
-        o = LIFT_OBJECTS[trials[k].obj]
-        loggers[f"obj_{k}"] = add_logger(builder, station.port(k, f"object_state.{o.name}"),
-                                         f"obj_{k}", period)
-        loggers[f"F_n_{k}"] = add_logger(builder, station.port(k, "true_normal_force"),
-                                         f"F_n_{k}", period)
-    diagram = builder.Build()
-    if hardware:
-        from .hardware import grasp_hardware_metrics
+        ctrls[f"cell{g}"] = ctrl
+        loggers[f"task_{g}"] = add_logger(builder, ctrl.GetOutputPort("task_log"),
+                                          f"task_{g}", period)
+        loggers[f"wrist_{g}"] = add_logger(builder, station.port(k, "wrist_state"),
+                                           f"wrist_{g}", period)
+    return ctrls, loggers
 
-        return AppDiagram(diagram, station, controllers=ctrls, loggers=loggers,  # type: ignore[arg-type]
-                          metrics=lambda data: grasp_hardware_metrics(data, cell, spec),
-                          extras={"station": station, "cell": cell, "timing": timing,
-                                  "task": task, "t_final": timing.total(task) + 0.05})
-    bench = station.bench
-    z_cols = [_z_index(bench.plant, c.objects[LIFT_OBJECTS[t.obj].name], bench.plant.GetBodyByName(
-        LIFT_OBJECTS[t.obj].name, c.objects[LIFT_OBJECTS[t.obj].name]))
-        for c, t in zip(bench.cells, trials, strict=True)]
 
-    floors = {name: contact_force_floor(LIFT_OBJECTS[name].radius, bench.cells[0].readout)
-              for name in dict.fromkeys(t.obj for t in trials)}
+#: Cells per diagram. Drake's direct-feedthrough analysis at Build grows ~n^4 with the cells
+#: of one plant (16 cells ~2 s, 48 cells ~40 s, 160 cells beyond an hour), so a larger
+#: reproduction runs as consecutive batches of this many cells (AppDiagram.batches), each its
+#: own plant: the cells never interact, and every per-cell seed is the global cell index, so
+#: the batched run computes what one diagram would.
+CELLS_PER_BATCH = 16
+SIM_TIMING = TaskTiming(lift=0.35, carry=0.35, hold=0.15)
+
+
+def _sim_app(scenario: Scenario, meshcat: Meshcat | None, spec: TactileSpec,
+             trials: list[LiftTrial], Ti: float) -> AppDiagram:
+    """The simulated trials as batches of CELLS_PER_BATCH cells (batch 0 visualised)."""
+    z_cols: list[int] = []
+    floors: dict[str, Any] = {}
+    n_batches = math.ceil(len(trials) / CELLS_PER_BATCH)
 
     def metrics(data: dict[str, np.ndarray]) -> dict[str, Any]:
         if len(data["time"]) == 0:
             return {}
-        return lift_metrics(data, trials, spec, z_cols, floors)
+        return lift_metrics(data, trials[:len(z_cols)], spec, z_cols, floors)
 
     def plot(path: Path, data: dict[str, np.ndarray], title: str) -> Path:
-        return plot_lift(Path(path), data, trials, spec, title, z_cols)
+        return plot_lift(Path(path), data, trials[:len(z_cols)], spec, title, z_cols)
 
-    return AppDiagram(diagram, station, controllers=ctrls, loggers=loggers,  # type: ignore[arg-type]
-                      metrics=metrics, plot=plot,
-                      extras={"bench": bench, "station": station, "trials": trials,
-                              "z_cols": z_cols, "timing": timing})
+    def batch(b: int) -> AppDiagram:
+        offset = b * CELLS_PER_BATCH
+        part = trials[offset:offset + CELLS_PER_BATCH]
+        station = _sim_station(scenario, meshcat if b == 0 else None, spec, part, SIM_TIMING,
+                               seed_offset=offset)
+        builder = DiagramBuilder()
+        builder.AddSystem(station.diagram)
+        ctrls, loggers = _add_controllers(
+            builder, station, spec,
+            [(LIFT_OBJECTS[t.obj].radius, t.F_target, spec.force_noise_std, None) for t in part],
+            pad_kinematics(station.bench), SIM_TIMING, "lift", Ti, scenario.log_period,
+            offset=offset, hardware=False)
+        bench = station.bench
+        for k, (c, t) in enumerate(zip(bench.cells, part, strict=True)):
+            o = LIFT_OBJECTS[t.obj]
+            loggers[f"obj_{offset + k}"] = add_logger(
+                builder, station.port(k, f"object_state.{o.name}"), f"obj_{offset + k}",
+                scenario.log_period)
+            loggers[f"F_n_{offset + k}"] = add_logger(
+                builder, station.port(k, "true_normal_force"), f"F_n_{offset + k}",
+                scenario.log_period)
+            z_cols.append(_z_index(bench.plant, c.objects[o.name],
+                                   bench.plant.GetBodyByName(o.name, c.objects[o.name])))
+            if t.obj not in floors:
+                floors[t.obj] = contact_force_floor(o.radius, bench.cells[0].readout)
+        return AppDiagram(builder.Build(), station, controllers=ctrls,  # type: ignore[arg-type]
+                          loggers=loggers, metrics=metrics, plot=plot,
+                          extras={"bench": bench, "station": station, "trials": trials,
+                                  "z_cols": z_cols, "timing": SIM_TIMING})
+
+    app = batch(0)
+    app.batches, app.build_batch = n_batches, batch
+    return app
 
 
 def _sim_station(scenario: Scenario, meshcat: Meshcat | None, spec: TactileSpec,
-                 trials: list[LiftTrial], timing: TaskTiming) -> TactileStation:
+                 trials: list[LiftTrial], timing: TaskTiming, *,
+                 seed_offset: int = 0) -> TactileStation:
     objs = [[(t.obj, lift_object_sdf(LIFT_OBJECTS[t.obj], t.true, object_mu_for(t.mu),
                                      spec.chain_links), None)] for t in trials]
 
@@ -297,7 +333,7 @@ def _sim_station(scenario: Scenario, meshcat: Meshcat | None, spec: TactileSpec,
             _add_supports(plant, k, o.radius)
 
     return make_tactile_station(scenario, meshcat, cells=SimCells(
-        len(trials), objs, seed=spec.seed, noise_std=spec.noise_std,
+        len(trials), objs, seed=spec.seed + seed_offset, noise_std=spec.noise_std,
         q_fingers0=[LIFT_OBJECTS[t.obj].radius + timing.open_margin for t in trials],
         pre_finalize=place, sensor_rate_hz=1.0 / CONTROL_PERIOD))
 
