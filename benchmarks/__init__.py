@@ -19,6 +19,7 @@ BENCHMARKS: dict[str, str] = {
     "ca": "ura.benchmarks.ca",
     "climber": "ura.benchmarks.climber",
     "clips": "ura.benchmarks.clips",
+    "real2sim": "ura.benchmarks.real2sim",
 }
 
 
