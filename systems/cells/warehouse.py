@@ -39,8 +39,10 @@ class WarehouseLayout:
     """Geometry of the matrix, in the warehouse frame H (x along a row, y across rows, z up).
 
     The slot of block (row r, column c), level l has its centre (midway between its two
-    clips) at ``(c * block_pitch, r * row_pitch, l * level_pitch)`` [m]; its clips are at
-    x -/+ clip_pitch / 2.
+    clips) at ``(c * block_pitch, r * row_pitch + l * level_shift, l * level_pitch)`` [m];
+    its clips are at x -/+ clip_pitch / 2. The top level stands behind the bottom one
+    (``level_shift``, like stairs), so that the bottom clips can be reached from above; the
+    top cable hangs over the bottom one, which is why it must leave first.
     """
 
     rows: int = 3
@@ -48,12 +50,17 @@ class WarehouseLayout:
     block_pitch: float = 0.09  # [m] along x (55 mm clip pitch + a clip's 25 mm + clearance)
     row_pitch: float = 0.07  # [m] along y
     level_pitch: float = 0.025  # [m] along z: the top cable above the bottom one
+    level_shift: float = 0.03  # [m] along y: the top clips behind the bottom ones
     clip_pitch: float = CLIP_PITCH_M
 
     def __post_init__(self) -> None:
         if self.rows < 1 or self.columns < 1:
             raise WarehouseError(f"rows and columns must be >= 1, got {self.rows} x "
                                  f"{self.columns}")
+        if not 0 < self.level_shift < self.row_pitch:
+            raise WarehouseError(f"level_shift {self.level_shift} m must be in (0, row_pitch "
+                                 f"{self.row_pitch} m): the top clips sit behind the bottom "
+                                 "ones, within the block's row")
         if self.block_pitch <= self.clip_pitch:
             raise WarehouseError(f"block_pitch {self.block_pitch} m must exceed the clip pitch "
                                  f"{self.clip_pitch} m (the blocks would overlap)")
@@ -80,7 +87,8 @@ class Slot:
 
     def centre(self, layout: WarehouseLayout) -> np.ndarray:
         """(3,) slot centre in the warehouse frame [m]."""
-        return np.array([self.column * layout.block_pitch, self.row * layout.row_pitch,
+        return np.array([self.column * layout.block_pitch,
+                         self.row * layout.row_pitch + self.level * layout.level_shift,
                          self.level * layout.level_pitch])
 
     def clips(self, layout: WarehouseLayout) -> np.ndarray:

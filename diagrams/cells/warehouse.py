@@ -1,0 +1,265 @@
+"""The cable-warehouse applications (thesis Sec. 1.5): ``warehouse_fill`` and ``warehouse_unload``.
+
+One arm of the station (position control) with the 2FG7 and its inverted adapter
+(:class:`~ura.systems.cells.gripper_2fg7.Gripper2FG7`, a model with its own command / status
+ports, in simulation and on hardware ports alike: no 2FG7 driver exists yet), driven by
+:class:`~ura.systems.cells.warehouse_sequencer.WarehouseSequencer` through the station's
+``R.position_measured`` / ``R.position_command`` ports only. The surroundings (Komax release
+point, clips, cables) are :class:`~ura.systems.cells.warehouse_world.WarehouseWorld`: the
+insertion force is the clip model's, read as a wrist F/T would be; it does not act on the
+plant (the plant holds the arm only).
+
+``warehouse_fill``: the EPLAN list (``app.csv``) imported, the LIFO plan made
+(:func:`~ura.systems.cells.warehouse.plan_fill`), each cable picked at the Komax release point
+and inserted into its slot, the insertion force checked against the clip's limit, failed
+insertions flagged and retried. ``warehouse_unload``: the warehouse starts filled as the plan
+says and is emptied in the wiring order (the LIFO order), each cable delivered to the wiring
+cell; whether the delivered order (which cable the world handed over at each grip) is the
+wiring order is the result.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydrake.geometry import Meshcat
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.framework import DiagramBuilder
+
+from ura.systems.cells.clips import ClipGeometry, PlacementError, force_limit, snap_depth
+from ura.systems.cells.eplan import EplanFormatError, EplanImport, load_eplan_csv, sample_csv_path
+from ura.systems.cells.gripper_2fg7 import Gripper2FG7
+from ura.systems.cells.warehouse import (
+    FillPlan,
+    WarehouseError,
+    WarehouseLayout,
+    plan_fill,
+    unload_sequence,
+)
+from ura.systems.cells.warehouse_ik import IkError, TcpPosition, arm_plant, solve_tcp_ik
+from ura.systems.cells.warehouse_sequencer import Operation, SequencerTiming, WarehouseSequencer
+from ura.systems.cells.warehouse_world import FILL, UNLOAD, CellGeometry, WarehouseWorld
+
+from ..app import AppDiagram, Logs, add_logger
+from ..arms.station import make_station
+from ..scenario import Scenario, ScenarioError
+
+#: PVC insulation wall assumed for the cable's outer diameter from its section [m].
+INSULATION_M = 0.7e-3
+
+
+def cable_diameter(section_mm2: float) -> float:
+    """Outer diameter [m]: the conductor's (a full circle of the section) + 2 insulation walls."""
+    return 2.0 * math.sqrt(section_mm2 * 1e-6 / math.pi) + 2.0 * INSULATION_M
+
+
+def _import(spec: Any) -> tuple[EplanImport, str]:
+    path = spec.csv or str(sample_csv_path())
+    try:
+        return load_eplan_csv(path), path
+    except EplanFormatError as exc:
+        raise ScenarioError(f"app.csv: {exc}") from None
+
+
+def _plan(spec: Any, n: int) -> FillPlan:
+    try:
+        layout = WarehouseLayout(spec.rows, spec.columns, spec.block_pitch, spec.row_pitch,
+                                 spec.level_pitch)
+        return plan_fill(range(n), layout)
+    except WarehouseError as exc:
+        raise ScenarioError(f"app: {exc}") from None
+
+
+def _operations(spec: Any, model: str, q0: np.ndarray, plan: FillPlan, geometry: CellGeometry,
+                depth: float, mode: str) -> list[Operation]:
+    """Joint configurations of every operation, one IK chain from q0."""
+    plant, info = arm_plant(model)
+    up = np.array([0.0, 0.0, geometry.approach_height])
+    down = np.array([0.0, 0.0, depth])
+    komax = np.asarray(geometry.komax_release)
+    delivery = np.asarray(geometry.delivery)
+    slots = list(range(len(plan.slots))) if mode == FILL else [
+        plan.slots.index(s) for s in unload_sequence(plan)]
+    targets = [komax + up, komax, delivery + up, delivery]
+    for k in slots:
+        contact = geometry.contact(plan, k)
+        targets += [contact + up, contact - down]
+    try:
+        qs = solve_tcp_ik(plant, info, targets, q0)
+    except IkError as exc:
+        raise ScenarioError(f"app: {exc} (robot '{spec.robot}')") from None
+    fixed_a = (qs[0], qs[1]) if mode == FILL else (qs[2], qs[3])
+    ops = []
+    for i, k in enumerate(slots):
+        slot_above, slot_in = qs[4 + 2 * i], qs[5 + 2 * i]
+        cable = plan.slots[k].cable
+        if mode == FILL:
+            ops.append(Operation(cable, fixed_a[0], fixed_a[1], slot_above, slot_in, True))
+        else:
+            ops.append(Operation(cable, slot_above, slot_in, fixed_a[0], fixed_a[1], False))
+    return ops
+
+
+def _build(scenario: Scenario, mode: str, meshcat: Meshcat | None, hardware: bool,
+           lcm: DrakeLcm | str | None) -> AppDiagram:
+    spec = scenario.app
+    imported, csv_path = _import(spec)
+    cables = imported.cables[: spec.max_cables or None]
+    if not cables:
+        raise ScenarioError(f"app.csv: no valid cable in {csv_path}")
+    plan = _plan(spec, len(cables))
+    diameters = [cable_diameter(c.section_mm2) for c in cables]
+    builder = DiagramBuilder()
+    station = builder.AddNamedSystem(
+        "station", make_station(scenario, meshcat=meshcat, hardware=hardware, lcm=lcm))
+    robot = station.robot(spec.robot)
+    geometry = CellGeometry(tuple(spec.komax_release), tuple(spec.warehouse_origin),
+                            tuple(spec.delivery), spec.approach_height)
+    clip = ClipGeometry(angle_deg=spec.clip_angle_deg)
+    error = PlacementError(lateral_std=spec.placement_error_std,
+                           yaw_std_deg=spec.placement_yaw_std_deg)
+    d_max = max(diameters)
+    depth = snap_depth(clip, d_max, error) + 0.5 * clip.seat_depth
+    # the wrist reads both clips of the cable: twice the per-clip limit
+    limit = 2.0 * force_limit(clip, d_max, error=error)
+    ops = _operations(spec, robot.model, robot.q0, plan, geometry, depth, mode)
+    period = scenario.control_period * 5
+    tcp = builder.AddNamedSystem("tcp", TcpPosition(robot.model))
+    gripper = builder.AddNamedSystem("gripper_2fg7", Gripper2FG7(period=period))
+    world = builder.AddNamedSystem("world", WarehouseWorld(
+        plan, diameters, mode, geometry=geometry, clip=clip, error=error, seed=spec.seed,
+        period=period))
+    seq = builder.AddNamedSystem("sequencer", WarehouseSequencer(
+        ops, robot.q0, limit, max_attempts=spec.max_attempts, period=period,
+        timing=SequencerTiming(spec.move_time, spec.short_time, spec.insert_time)))
+    measured = station.GetOutputPort(f"{spec.robot}.position_measured")
+    builder.Connect(measured, tcp.get_input_port())
+    builder.Connect(measured, seq.GetInputPort("position_measured"))
+    builder.Connect(tcp.get_output_port(), world.GetInputPort("tcp_position"))
+    builder.Connect(gripper.GetOutputPort("status"), world.GetInputPort("gripper_status"))
+    builder.Connect(gripper.GetOutputPort("status"), seq.GetInputPort("gripper_status"))
+    builder.Connect(world.GetOutputPort("object_diameter"),
+                    gripper.GetInputPort("object_diameter"))
+    builder.Connect(world.GetOutputPort("insertion_force"), seq.GetInputPort("insertion_force"))
+    builder.Connect(seq.GetOutputPort("position_command"), station.GetInputPort(
+        robot.command_port))
+    builder.Connect(seq.GetOutputPort("gripper_command"), gripper.GetInputPort("command"))
+    log = scenario.log_period
+    loggers = {
+        "progress": add_logger(builder, seq.GetOutputPort("progress"), "progress", log),
+        "world": add_logger(builder, world.GetOutputPort("world_log"), "world", log),
+        "force": add_logger(builder, world.GetOutputPort("insertion_force"), "force", log),
+        "delivered": add_logger(builder, world.GetOutputPort("delivered_order"), "delivered",
+                                log),
+        "tcp": add_logger(builder, tcp.get_output_port(), "tcp", log),
+        "gripper": add_logger(builder, gripper.GetOutputPort("status"), "gripper", log),
+        "position_measured": add_logger(builder, measured, "position_measured", log),
+    }
+    diagram = builder.Build()
+    diagram.set_name(f"ura_{scenario.name}")
+    extras = {"imported": imported, "csv": csv_path, "plan": plan, "mode": mode,
+              "force_limit_N": limit, "cables": cables, "ops": ops}
+    app = AppDiagram(diagram, station, {"sequencer": seq}, loggers, extras=extras)
+    app.metrics = lambda data: warehouse_metrics(app, data)
+    app.plot = lambda path, data, title: _plot(app, path, data, title)
+    if meshcat is not None:
+        _show_slots(meshcat, plan, geometry)
+    return app
+
+
+def build_warehouse_fill_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
+                                 hardware: bool = False, lcm: DrakeLcm | str | None = None,
+                                 ) -> AppDiagram:
+    """Komax -> warehouse (module docstring)."""
+    return _build(scenario, FILL, meshcat, hardware, lcm)
+
+
+def build_warehouse_unload_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
+                                   hardware: bool = False, lcm: DrakeLcm | str | None = None,
+                                   ) -> AppDiagram:
+    """Warehouse -> wiring cell in wiring order (module docstring)."""
+    return _build(scenario, UNLOAD, meshcat, hardware, lcm)
+
+
+def _last(data: Logs, key: str) -> np.ndarray:
+    rows = data.get(key)
+    return rows[-1] if rows is not None and rows.shape[0] else np.zeros(0)
+
+
+def warehouse_metrics(app: AppDiagram, data: Logs) -> dict[str, Any]:
+    """The issue's JSON keys (module docstring); counts from the last logged sample."""
+    ex = app.extras
+    imported: EplanImport = ex["imported"]
+    progress, world = _last(data, "progress"), _last(data, "world")
+    out: dict[str, Any] = {
+        "csv": ex["csv"], "cables_imported": len(imported.cables),
+        "rows_rejected": [{"line": e.line, "column": e.column, "column_name": e.column_name,
+                           "message": e.message} for e in imported.rejected],
+        "cables_handled": len(ex["cables"]),
+    }
+    if progress.size == 0:
+        return out
+    out["completed"] = bool(progress[7] > 0.5)
+    if ex["mode"] == FILL:
+        force = data.get("force")
+        out.update({
+            "cables_placed": int(progress[3]), "insertions_failed": int(progress[6]),
+            "insertions_retried": int(progress[5]), "cables_rejected": int(progress[4]),
+            "cables_in_warehouse": int(world[2]), "cables_not_retained": int(world[3]),
+            "force_limit_N": ex["force_limit_N"],
+            "max_insertion_force_N": float(force.max()) if force is not None and force.size
+            else 0.0,
+        })
+    else:
+        plan: FillPlan = ex["plan"]
+        wiring = [s.cable for s in unload_sequence(plan)]
+        delivered = [int(c) for c in _last(data, "delivered") if c >= 0]
+        out.update({
+            "wiring_order": wiring, "delivered_order": delivered,
+            "cables_delivered": len(delivered),
+            "unload_order_matches_wiring_order": delivered == wiring,
+        })
+    return out
+
+
+def _show_slots(meshcat: Meshcat, plan: FillPlan, geometry: CellGeometry) -> None:
+    """Clip pairs as boxes (the plant has no warehouse geometry)."""
+    from pydrake.geometry import Box, Rgba
+    from pydrake.math import RigidTransform
+
+    for k, slot in enumerate(plan.slots):
+        for j, p in enumerate(slot.clips(plan.layout)):
+            centre = np.asarray(geometry.warehouse_origin) + p - [0.0, 0.0, 0.008]
+            path = f"/warehouse/slot{k}/clip{j}"
+            meshcat.SetObject(path, Box(0.02, 0.012, 0.016), Rgba(0.9, 0.6, 0.1, 0.8))
+            meshcat.SetTransform(path, RigidTransform(centre))
+
+
+def _plot(app: AppDiagram, path: Path, data: Logs, title: str) -> Path:
+    import matplotlib.pyplot as plt
+
+    t = data["time"]
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    axes[0].plot(t, data["force"][:, 0], label="insertion force (both clips)")
+    axes[0].axhline(app.extras["force_limit_N"], color="r", ls="--", label="clip limit")
+    axes[0].set_ylabel("force [N]")
+    axes[0].legend(loc="upper right")
+    axes[1].plot(t, data["tcp"][:, 2], label="TCP z")
+    axes[1].set_ylabel("TCP z [m]")
+    ax2 = axes[1].twinx()
+    ax2.plot(t, data["gripper"][:, 1] * 1e3, color="g", alpha=0.6, label="fingertip gap")
+    ax2.set_ylabel("fingertip gap [mm]")
+    labels = ("done", "failed ops", "retries", "flagged")
+    for j, name in zip((3, 4, 5, 6), labels, strict=True):
+        axes[2].plot(t, data["progress"][:, j], label=name)
+    axes[2].set_ylabel("count")
+    axes[2].set_xlabel("time [s]")
+    axes[2].legend(loc="upper left")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
