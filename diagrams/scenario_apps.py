@@ -21,6 +21,7 @@ No ``from __future__ import annotations`` here: Drake's loader needs real type o
 import dataclasses as dc
 import typing
 
+from .scenario_cells import WarehouseFill, WarehouseUnload
 from .scenario_climber import ClimberSpec
 from .scenario_hose import HoseGoNoGo, HoseQcCell, HoseSpiralSearch
 from .scenario_tactile import TactileSpec
@@ -202,11 +203,13 @@ class Climber(ClimberSpec):
 #: Every application, in the order `ura scenarios list` documents them: the registry.
 APP_TYPES: tuple[type, ...] = (JointTrajectory, BaseTracking, TaskPriority, TactileCalibration,
                                ConnectorPull, CableAlignment, GraspAndLift, Climber,
-                               HoseSpiralSearch, HoseGoNoGo, HoseQcCell)
+                               HoseSpiralSearch, HoseGoNoGo, HoseQcCell,
+                               WarehouseFill, WarehouseUnload)
 #: The type of a scenario's ``app`` field.
 App = typing.Union[JointTrajectory, BaseTracking, TaskPriority, TactileCalibration,  # noqa: UP007
                    ConnectorPull, CableAlignment, GraspAndLift, Climber,
-                   HoseSpiralSearch, HoseGoNoGo, HoseQcCell]
+                   HoseSpiralSearch, HoseGoNoGo, HoseQcCell,
+                   WarehouseFill, WarehouseUnload]
 assert set(typing.get_args(App)) == set(APP_TYPES)
 #: Application name -> its class (the YAML tag is the class name).
 APP_BY_NAME: dict[str, type] = {cls.NAME: cls for cls in APP_TYPES}
