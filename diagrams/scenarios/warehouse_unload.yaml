@@ -1,0 +1,26 @@
+# Cable warehouse, unloading (thesis Sec. 1.5.4): the warehouse holds the EPLAN sample's
+# cables as the LIFO filling plan put them; the UR5 with the 2FG7 adapter takes them out in
+# wiring order (the fill stack popped: a block's top cable before its bottom one) and hands
+# each to the wiring cell's delivery point. `ura sim warehouse_unload --json`:
+# unload_order_matches_wiring_order compares the order the cables were handed over (which
+# cable the gripper closed on, from the arm's measured pose) with the wiring order.
+name: warehouse_unload
+description: UR5 + 2FG7 empties the cable warehouse in wiring order (LIFO).
+time_step: 0.004
+control_period: 0.004
+duration: 80.0
+log_period: 0.02
+camera:
+  position: [1.3, -0.6, 0.9]
+  target: [0.3, 0.1, 0.15]
+models:
+  - model: ur5
+    name: ur5
+robots:
+  - name: ur5
+    control_mode: position
+    q0: [0.0, -1.9, 1.9, -1.57, -1.57, 0.0]
+app: !WarehouseUnload
+  robot: ur5
+  csv: ""
+  max_cables: 0

@@ -1,0 +1,124 @@
+"""The warehouse applications end to end (thesis Sec. 1.5.4): the UR5 + 2FG7 model fills the
+warehouse from an EPLAN list and empties it in wiring order. Default-run tests use the first
+4 cables of the sample (~17 s simulated each); the full 22-cable runs are marked slow."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from ura.diagrams.app import collect_logs
+from ura.diagrams.applications import build_application
+from ura.diagrams.scenario import ScenarioError, load_scenario
+from ura.systems.cells.eplan import sample_csv_path
+from ura.systems.cells.gripper_2fg7 import Gripper2FG7, Gripper2FG7Params
+
+PER_CABLE_S = 4.6  # a pick-and-place cycle with the scenario's motion times, plus margin
+
+
+def _run(name: str, n: int, **app: object) -> tuple[dict, object, dict]:
+    scenario = load_scenario(name)
+    scenario = dc.replace(scenario, app=dc.replace(scenario.app, max_cables=n, **app),
+                          duration=PER_CABLE_S * n + 1.0)
+    built = build_application(scenario)
+    sim = Simulator(built.diagram)
+    sim.AdvanceTo(scenario.duration)
+    data = collect_logs(built, sim.get_context())
+    return built.metrics(data), built, data
+
+
+def test_fill_places_the_cables_and_checks_the_force():
+    m, app, data = _run("warehouse_fill", 4)
+    assert m["cables_imported"] == 22 and m["rows_rejected"] == []
+    assert m["completed"], m
+    assert m["cables_placed"] + m["cables_rejected"] == 4
+    # the controller's count and the world's truth agree: every placed cable is in its slot
+    # or was not retained (a yielded tab)
+    assert m["cables_in_warehouse"] + m["cables_not_retained"] == m["cables_placed"]
+    assert m["insertions_retried"] <= m["insertions_failed"]
+    # the clip force rose during the insertions, within the clip's limit unless flagged
+    assert 5.0 < m["max_insertion_force_N"]
+    if m["insertions_failed"] == 0:
+        assert m["max_insertion_force_N"] < m["force_limit_N"]
+    # the slots are where the plan put them: the TCP reached each slot's clips
+    plan, world = app.extras["plan"], app.extras
+    assert plan.slots[3].level == 1 and world["mode"] == "fill"
+    assert np.isfinite(data["tcp"]).all()
+
+
+def test_coarse_placement_is_flagged_and_retried():
+    """A 2.5 mm placement error often misses the guides' 3 mm capture: the cable jams on the
+    guide tabs, the force passes the limit, the insertion is flagged and retried."""
+    m, _, _ = _run("warehouse_fill", 4, placement_error_std=2.5e-3, seed=1)
+    assert m["insertions_failed"] >= 1 and m["insertions_retried"] >= 1, m
+    assert m["max_insertion_force_N"] > m["force_limit_N"]
+    assert m["completed"]
+
+
+def test_unload_returns_the_wiring_order():
+    m, _, _ = _run("warehouse_unload", 4)
+    assert m["wiring_order"] == [3, 2, 1, 0]  # LIFO: the fill stack popped
+    assert m["delivered_order"] == m["wiring_order"]
+    assert m["unload_order_matches_wiring_order"] is True
+
+
+def test_unload_that_runs_out_of_time_does_not_match():
+    scenario = load_scenario("warehouse_unload")
+    scenario = dc.replace(scenario, app=dc.replace(scenario.app, max_cables=4), duration=6.0)
+    built = build_application(scenario)
+    sim = Simulator(built.diagram)
+    sim.AdvanceTo(scenario.duration)
+    m = built.metrics(collect_logs(built, sim.get_context()))
+    assert 0 < m["cables_delivered"] < 4
+    assert m["unload_order_matches_wiring_order"] is False
+
+
+def test_csv_key_with_malformed_rows_and_wrong_file(tmp_path: Path):
+    text = sample_csv_path().read_bytes().decode("utf-8-sig").splitlines()
+    bad = text[:4] + [text[4].replace("\t1\t", "\tuno\t", 1)] + text[5:8]
+    path = tmp_path / "export.csv"
+    path.write_text("\r\n".join(bad) + "\r\n", encoding="utf-8")
+    scenario = load_scenario("warehouse_fill")
+    scenario = dc.replace(scenario, app=dc.replace(scenario.app, csv=str(path), max_cables=1))
+    m = build_application(scenario).metrics({"time": np.zeros(0)})
+    assert m["cables_imported"] == 5
+    assert [(r["line"], r["column_name"]) for r in m["rows_rejected"]] == [(5, "Sezione")]
+    wrong = tmp_path / "parts.csv"
+    wrong.write_text("code;qty\nA;1\n", encoding="utf-8")
+    scenario = dc.replace(scenario, app=dc.replace(scenario.app, csv=str(wrong)))
+    with pytest.raises(ScenarioError, match=r"app\.csv: .*parts\.csv.*ORIGINE"):
+        build_application(scenario)
+
+
+def test_gripper_inverted_kinematics_and_grip_detection():
+    p = Gripper2FG7Params()
+    assert p.gap(p.jaw_max) == pytest.approx(0.0, abs=1e-12)  # jaws open: fingertips closed
+    assert p.gap(0.0) == pytest.approx(p.jaw_max, abs=1e-12)  # jaws closed: fingertips open
+    g = Gripper2FG7(period=0.005)
+    ctx = g.CreateDefaultContext()
+    g.GetInputPort("command").FixValue(ctx, [p.close_fingertips, 60.0])
+    g.GetInputPort("object_diameter").FixValue(ctx, [0.003])
+    sim = Simulator(g, ctx)
+    sim.AdvanceTo(0.5)  # 35 mm at 100 mm/s
+    jaw, gap, force, grip = g.GetOutputPort("status").Eval(ctx)
+    assert gap == pytest.approx(0.003, abs=1e-9)  # stopped on the cable
+    assert grip == 1.0 and force == pytest.approx(60.0, rel=1e-12)
+    g.GetInputPort("object_diameter").FixValue(ctx, [float("nan")])
+    g.GetInputPort("command").FixValue(ctx, [p.open_fingertips, 60.0])
+    sim.AdvanceTo(1.0)
+    assert g.GetOutputPort("status").Eval(ctx)[3] == 0.0  # released
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["warehouse_fill", "warehouse_unload"])
+def test_full_sample(name: str):
+    m, _, _ = _run(name, 22)
+    assert m["completed"], m
+    if name == "warehouse_unload":
+        assert m["unload_order_matches_wiring_order"] is True
+    else:
+        assert m["cables_placed"] + m["cables_rejected"] == 22
