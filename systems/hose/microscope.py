@@ -13,14 +13,18 @@ port the vision systems of :mod:`ura.systems.hose.microscope_control` read:
   last one repeated; for replaying a recorded session or an emulated camera).
 
 How the simulated images are scaled so that the thesis's T_f = 400 (Algorithm 2) means the same:
-F = Var(Laplacian) (Eq. 1.16) grows with the share of edge pixels, their contrast and their
-sharpness, so it depends on resolution, field of view, intensity range and optics. The simulated
-microscope is fixed to: 640 x 480 px, 4.4 mm field width at the 100 mm focus distance (6.9 um
-per px at focus; the 2.5-3.2 mm sections fill 55-75 % of the width), 8-bit intensities with the
-blue hose at grey ~77 on a white (255) backlight, a f = 20 mm lens at f/16 and an in-focus point
-spread sigma_0 = 0.30 px. With these an in-focus section gives F ~ 450-700 (single / double
-lumen) and 1 mm of defocus F < 150, so T_f = 400 is reached only within a few tenths of a mm of
-focus, as on the thesis's images where the final F_c = 406.98 is just above T_f.
+F = Var(Laplacian) (Eq. 1.16) grows with the share of edge pixels, their contrast and sharpness and
+with the sensor noise, so it depends on resolution, field of view, intensity range and optics.
+The simulated microscope is fixed to: 640 x 480 px; 5.0 mm field width at the 100 mm focus
+distance (7.8 um per px; the 2.5 / 3.2 mm sections span 320 / 410 px); 8-bit intensities with the
+blue hose at grey ~80 on a white (255) backlight; an aperture of 0.25 mm (f = 10 mm at f/40: the
+blur disk is 2.9 px at 10 mm and 7.6 px at 30 mm of defocus), an in-focus point spread sigma_0 =
+0.2 px, and Gaussian read noise of 4 DN per channel (its floor in F: 20 x 0.45 x 4^2 ~ 140).
+Measured (``microscope_sim.focus_curve``): in focus (within +-2 mm) F ~ 405-420 for the single-
+lumen section and ~ 575-585 for the double-lumen one, 280 / 380 at 5 mm, 115 / 140 at 10 mm and
+~ 70 at 30 mm, so T_f = 400 is passed only in focus and, for the single lumen, just above T_f
+as on the thesis's images (final F_c = 406.98). A real microscope's T_f has to be set the same
+way, from its own in-focus and defocused frames.
 """
 
 from __future__ import annotations
@@ -62,11 +66,13 @@ class MicroscopeOptics:
 
     width: int = 640
     height: int = 480
-    field_width: float = 0.0040  # [m] object-side width of the image at s_focus
+    field_width: float = 0.0050  # [m] object-side width of the image at s_focus
     s_focus: float = 0.100  # [m] focus (working) distance
     focal_length: float = 0.010  # [m]
     f_number: float = 40.0  # aperture diameter A = f / N = 0.25 mm
-    sigma0_px: float = 0.25  # [px] in-focus point spread
+    sigma0_px: float = 0.20  # [px] in-focus point spread
+    read_noise_dn: float = 4.0  # [8-bit DN] Gaussian sensor read noise, after the blur
+    seed: int = 0  # noise seed; frame k's noise is drawn from (seed, t [us])
 
     @property
     def pixel_at_focus(self) -> float:
@@ -107,9 +113,10 @@ class DepthOfFieldBlur(LeafSystem):
     """Thin-lens defocus of a rendered frame (module docstring; vision.defocus_blur).
 
     Inputs: ``color_image`` (ImageRgba8U), ``depth_image`` (ImageDepth32F [m]).
-    Outputs: ``color_image`` (ImageRgba8U, blurred), ``object_distance`` (1,) [m] (the median
-    depth of the pixels in front of the backlight; the backlight distance when none).
-    No state (a pure function of the inputs, cached by Drake).
+    Outputs: ``color_image`` (ImageRgba8U, blurred, plus the sensor's read noise drawn from
+    (seed, time), so a frame is a pure function of the inputs and the time: two runs give the same
+    frames), ``object_distance`` (1,) [m] (the median depth of the pixels in front of the
+    backlight; the backlight distance when none). No state (cached by Drake).
     """
 
     def __init__(self, optics: MicroscopeOptics) -> None:
@@ -133,8 +140,12 @@ class DepthOfFieldBlur(LeafSystem):
 
     def _blur(self, context: Context, out: AbstractValue) -> None:
         rgba = np.asarray(self._c.Eval(context).data)
-        s = self.distance(context)
-        blurred = defocus_blur(rgba[:, :, :3], self.optics.coc_px(s), self.optics.sigma0_px)
+        o = self.optics
+        blurred = defocus_blur(rgba[:, :, :3], o.coc_px(self.distance(context)), o.sigma0_px)
+        if o.read_noise_dn > 0:
+            rng = np.random.default_rng([o.seed, int(round(context.get_time() * 1e6))])
+            noisy = blurred + rng.normal(0.0, o.read_noise_dn, blurred.shape)
+            blurred = np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
         img = out.get_mutable_value()
         img.mutable_data[:, :, :3] = blurred
         img.mutable_data[:, :, 3] = 255
@@ -185,7 +196,7 @@ IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp")
 
 
 class ImageFolderSource(LeafSystem):
-    """The images of a folder as a camera: frame k = sorted file k, one per ``period`` [s].
+    """The images of a folder as a camera: frame k = sorted file k, shown from (k - 1/2) period.
 
     Output: ``color_image`` (ImageRgba8U; the last image is held after the end; every file must
     have the first one's size). State: discrete frame index (advanced by a periodic update).
@@ -214,15 +225,15 @@ class ImageFolderSource(LeafSystem):
         self.files = tuple(files)
         self._frames = tuple(rgba_value(f) for f in frames)
         self._k = self.DeclareDiscreteState(1)
-        self.DeclarePeriodicDiscreteUpdateEvent(float(period), float(period), self._next)
+        # frame k from t = (k - 1/2) period: a consumer ticking at k period sees frame k
+        self.DeclarePeriodicDiscreteUpdateEvent(float(period), 0.5 * float(period), self._next)
         h, w = frames[0].shape[:2]
         self.DeclareAbstractOutputPort("color_image", lambda: AbstractValue.Make(
             ImageRgba8U(w, h)), self._out, prerequisites_of_calc={self.xd_ticket()})
 
-    def _next(self, context: Context, state) -> None:
+    def _next(self, context: Context, xd) -> None:
         k = context.get_discrete_state(self._k).GetAtIndex(0)
-        state.get_mutable_discrete_state(self._k).SetAtIndex(
-            0, min(k + 1, len(self._frames) - 1))
+        xd.get_mutable_vector(self._k).SetAtIndex(0, min(k + 1, len(self._frames) - 1))
 
     def _out(self, context: Context, out: AbstractValue) -> None:
         k = int(context.get_discrete_state(self._k).GetAtIndex(0))

@@ -30,10 +30,11 @@ and move d dz; F_p = F_c. FAILED when dz < ``dz_min`` or after ``max_iterations`
 The thesis's pseudo-code read literally (``literal=True``) never reverses: a worse frame only
 undoes the last step ("move further") and halves it, and the next better frame moves closer
 again, so it only refines on the near side of the best frame and misses a focus lying between
-the best frame and the one before it (measured: a start 27 mm beyond the focus ends at 3 mm
-short of it with F_c ~ 320 < T_f). The default reverses the direction on a worse frame (the
-usual step-halving hill climb), which "adapts the step when the improvement decreases" as the
-text says, and converges from either side.
+the best frame and the one before it (measured on the simulated single-lumen section: from
+25.5 mm beyond the focus it ends 4.5 mm short of it with F_c ~ 300 < T_f after 19 moves, where
+the default reaches F_c = 408 in 7; from 24.5 or 34.5 mm both succeed). The default reverses
+the direction on a worse frame (the usual step-halving hill climb), which "adapts the step when
+the improvement decreases" as the text says, and converges from either side.
 """
 
 from __future__ import annotations
@@ -62,11 +63,11 @@ STATUS_NAMES = ("idle", "iterating", "converged", "failed")
 
 @dataclass(frozen=True)
 class CentringParams:
-    """Algorithm 1: epsilon [px] (thesis 10), k_p [m/px] (default 0.8 x the 6.25 um/px of the
+    """Algorithm 1: epsilon [px] (thesis 10), k_p [m/px] (default 0.8 x the 7.8 um/px of the
     simulated microscope at focus: a contraction of the offset per move), Eq. 1.11 bounds."""
 
     epsilon_px: float = 10.0
-    k_p: float = 0.8 * 0.0040 / 640
+    k_p: float = 0.8 * 0.0050 / 640
     max_iterations: int = 25
     period: float = 0.5
     i_min: tuple[int, int, int] = I_MIN

@@ -9,8 +9,9 @@ plane z_H = 0 and faces -z_H, i.e. towards a camera whose optical axis is +z_H):
 * ``double``: double-lumen hose, main lumen 1.6 mm (the thesis's number) offset by -0.45 mm in
   x_H, a secondary lumen 0.55 mm at +0.95 mm, outer diameter 3.2 mm;
 * ``single_burr``: the single-lumen section with two burrs left by a bad cut: flat flaps of
-  material (0.9 mm x 0.3 mm, 0.1 mm thick) protruding from the rim in the cut-face plane at 30 and
-  75 degrees; they add ~0.5 mm^2 to the section's image and pull its centroid by ~0.1 mm.
+  material (0.9 mm x 0.3 mm, 0.1 mm thick) protruding from the rim in the cut-face plane at 20
+  and 55 degrees (from x_H towards y_H); they add ~0.5 mm^2 to the section's image and pull its
+  centroid by ~0.16 mm (~20 px at focus).
 
 These dimensions other than the two lumen diameters are stated choices (the thesis gives no
 drawing). The meshes are built by CSG (manifold3d) and written as OBJ with per-face normals
@@ -66,7 +67,7 @@ SECTIONS: dict[str, HoseSection] = {
     "double": HoseSection("double", 0.0032, (Lumen(-0.00045, 0.0, 0.0016),
                                              Lumen(0.00095, 0.0, 0.00055))),
     "single_burr": HoseSection("single_burr", 0.0025, (Lumen(0.0, 0.0, 0.00125),),
-                               burr_angles=(math.radians(30.0), math.radians(75.0))),
+                               burr_angles=(math.radians(20.0), math.radians(55.0))),
 }
 
 

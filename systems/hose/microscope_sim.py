@@ -48,7 +48,7 @@ from .microscope_control import (
     MicroscopeCentring,
 )
 from .microscope_models import HOSE_RGBA, model_paths
-from .vision import SectionQuality, inspect_section, rgb_threshold_mask
+from .vision import SectionQuality, focus_measure, inspect_section, rgb_threshold_mask
 
 PHASES = ("centring", "focus", "inspect", "done")
 
@@ -143,7 +143,7 @@ class CutInspectSequencer(LeafSystem):
             s.phase += 1
         elif s.phase == 2:
             s.quality = inspect_section(rgb_threshold_mask(rgb))
-            s.status = FAILED if s.quality.burr else CONVERGED
+            s.status = CONVERGED if s.quality.passed else FAILED
             s.reason = s.quality.reason
             s.phase = 3
         state.get_mutable_abstract_state(0).set_value(s)
@@ -243,6 +243,27 @@ def run_cut_and_inspect_sim(kind: str = "double",
                             fs.history, cs.history, s.quality, t, s.frames)
 
 
+def focus_curve(kind: str, dz: list[float] | np.ndarray, optics: MicroscopeOptics | None = None
+                ) -> np.ndarray:
+    """F (Eq. 1.16) of the centred section at focus offsets dz [m] (+: beyond the focus); (N,)."""
+    optics = MicroscopeOptics() if optics is None else optics
+    b = DiagramBuilder()
+    sg = b.AddSystem(SceneGraph())
+    arm = b.AddSystem(IdealArmHosePose(sg, kind, np.array([0.0, 0.0, optics.s_focus])))
+    b.Connect(arm.GetOutputPort("geometry_pose"), sg.get_source_pose_port(arm.source_id))
+    cam = add_simulated_microscope(b, sg, RigidTransform(), optics)
+    b.ExportOutput(cam.color_image_output_port(), "color_image")
+    diagram = b.Build()
+    ctx = diagram.CreateDefaultContext()
+    arm_ctx = arm.GetMyContextFromRoot(ctx)
+    out = []
+    for z in np.asarray(dz, float):
+        arm.GetInputPort("p_C").FixValue(arm_ctx, [0.0, 0.0, float(z)])
+        rgb = np.asarray(diagram.GetOutputPort("color_image").Eval(ctx).data)[:, :, :3]
+        out.append(focus_measure(rgb))
+    return np.array(out)
+
+
 def run_inspection_suite(record_frames: bool = False) -> dict:
     """The thesis's three cases (Sec. 1.3.5): double lumen, single lumen, burred single lumen.
 
@@ -282,9 +303,10 @@ def plot_inspection_sequence(result: InspectionResult, path: str | Path, max_fra
         ax.set_title(f"t={t:.1f} s {PHASES[phase]}", fontsize=8)
         ax.plot([rgb.shape[1] / 2], [rgb.shape[0] / 2], "r+", ms=8)
         ax.axis("off")
-    fig.suptitle(f"{result.kind}: {result.status} - final F_c = {result.final_focus_metric:.2f}, "
-                 f"{result.centring_iterations} centring + {result.focus_iterations} focus moves",
-                 fontsize=9)
+    why = "" if result.status == "passed" else f" ({result.reason.split(':')[0]})"
+    fig.suptitle(f"{result.kind}: {result.status}{why} - final F_c = "
+                 f"{result.final_focus_metric:.2f}, {result.centring_iterations} centring + "
+                 f"{result.focus_iterations} focus moves", fontsize=9)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

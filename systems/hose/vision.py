@@ -95,7 +95,8 @@ class SectionQuality:
 
     area_px: filled section area [px]; radius_px: inscribed-circle radius [px]; excess: area
     beyond the inscribed disk / disk area [-]; offset_px: moment centroid of the filled region to
-    the inscribed-circle centre [px]; burr: whether the section is judged burred; reason: text.
+    the inscribed-circle centre [px]; burr: whether the section is judged burred; in_view: the
+    section does not touch the image border (a cropped section cannot be judged); reason: text.
     """
 
     area_px: float
@@ -104,6 +105,12 @@ class SectionQuality:
     offset_px: float
     burr: bool
     reason: str
+    in_view: bool = True
+
+    @property
+    def passed(self) -> bool:
+        """A clean section, fully in view."""
+        return self.in_view and not self.burr
 
 
 def inspect_section(mask: np.ndarray, max_excess: float = 0.07, max_offset_px: float = 4.0
@@ -123,12 +130,17 @@ def inspect_section(mask: np.ndarray, max_excess: float = 0.07, max_offset_px: f
     excess = area / disk - 1.0 if disk > 0 else math.inf
     c = mask_centroid(filled)
     off = math.hypot(c[0] - ci, c[1] - cj) if c is not None else math.inf
-    burr = excess > max_excess or off > max_offset_px
+    x, y, w, h = cv2.boundingRect(big)
+    in_view = x > 0 and y > 0 and x + w < m.shape[1] and y + h < m.shape[0]
+    burr = in_view and (excess > max_excess or off > max_offset_px)
     why = (f"section {area:.0f} px, {100 * excess:.1f} % beyond its inscribed disk (r = {r:.1f} "
            f"px), centroid {off:.1f} px from the disk centre")
     if burr:
         why = "burrs on the cut edge: " + why
-    return SectionQuality(area, float(r), float(excess), float(off), bool(burr), why)
+    if not in_view:
+        why = "section not fully in view (touches the image border): " + why
+    return SectionQuality(area, float(r), float(excess), float(off), bool(burr), why,
+                          bool(in_view))
 
 
 def circle_of_confusion(s: float, s_focus: float, focal_length: float, f_number: float
