@@ -17,7 +17,7 @@ from ura.diagrams.scenario import ScenarioError, load_scenario
 from ura.systems.cells.eplan import sample_csv_path
 from ura.systems.cells.gripper_2fg7 import Gripper2FG7, Gripper2FG7Params
 
-PER_CABLE_S = 4.6  # a pick-and-place cycle with the scenario's motion times, plus margin
+PER_CABLE_S = 4.9  # a pick-and-place cycle with the scenario's motion times, plus margin
 
 
 def _run(name: str, n: int, **app: object) -> tuple[dict, object, dict]:

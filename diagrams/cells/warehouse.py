@@ -49,6 +49,8 @@ from ..scenario import Scenario, ScenarioError
 
 #: PVC insulation wall assumed for the cable's outer diameter from its section [m].
 INSULATION_M = 0.7e-3
+#: Height above the clips' first contact where the slow insertion stroke starts [m].
+PRE_HEIGHT_M = 0.006
 
 
 def cable_diameter(section_mm2: float) -> float:
@@ -83,23 +85,23 @@ def _operations(spec: Any, model: str, q0: np.ndarray, plan: FillPlan, geometry:
     delivery = np.asarray(geometry.delivery)
     slots = list(range(len(plan.slots))) if mode == FILL else [
         plan.slots.index(s) for s in unload_sequence(plan)]
-    targets = [komax + up, komax, delivery + up, delivery]
+    pre = np.array([0.0, 0.0, PRE_HEIGHT_M])
+    targets = [komax + up, komax, delivery + up, delivery + pre, delivery]
     for k in slots:
         contact = geometry.contact(plan, k)
-        targets += [contact + up, contact - down]
+        targets += [contact + up, contact + pre, contact - down]
     try:
         qs = solve_tcp_ik(plant, info, targets, q0)
     except IkError as exc:
         raise ScenarioError(f"app: {exc} (robot '{spec.robot}')") from None
-    fixed_a = (qs[0], qs[1]) if mode == FILL else (qs[2], qs[3])
     ops = []
     for i, k in enumerate(slots):
-        slot_above, slot_in = qs[4 + 2 * i], qs[5 + 2 * i]
+        above, before, slot_in = qs[5 + 3 * i: 8 + 3 * i]
         cable = plan.slots[k].cable
         if mode == FILL:
-            ops.append(Operation(cable, fixed_a[0], fixed_a[1], slot_above, slot_in, True))
+            ops.append(Operation(cable, qs[0], qs[1], above, before, slot_in, True))
         else:
-            ops.append(Operation(cable, slot_above, slot_in, fixed_a[0], fixed_a[1], False))
+            ops.append(Operation(cable, above, slot_in, qs[2], qs[3], qs[4], False))
     return ops
 
 

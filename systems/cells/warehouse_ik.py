@@ -56,26 +56,42 @@ def solve_tcp_ik(plant: MultibodyPlant, info: models.RobotInfo,
     """Joint configurations (n,) [rad] putting the TCP at each target (3,) [m] with the tool
     down. Raises IkError naming the target that cannot be reached."""
     flange = plant.GetFrameByName(info.ee_frame)
-    q_prev = np.asarray(q_seed, dtype=float)
+    q_first = np.asarray(q_seed, dtype=float)
+    q_prev = q_first
+    rng = np.random.default_rng(0)
     answers = []
     for i, p in enumerate(targets):
         p = np.asarray(p, dtype=float)
-        ik = InverseKinematics(plant, with_joint_limits=True)
-        q = ik.q()
-        ik.AddPositionConstraint(flange, [0.0, 0.0, tcp_offset], plant.world_frame(),
-                                 p - tol, p + tol)
-        ik.AddOrientationConstraint(flange, RigidTransform().rotation(), plant.world_frame(),
-                                    R_WT, angle_tol)
-        prog = ik.get_mutable_prog()
-        prog.AddQuadraticErrorCost(np.eye(q.size), q_prev, q)
-        prog.SetInitialGuess(q, q_prev)
-        result = Solve(prog)
-        if not result.is_success():
+        # the previous answer first (one branch along the chain), then the start, then
+        # seeded perturbations of it (a local solver can stall near a wrist singularity)
+        seeds = [q_prev, q_first] + [q_prev + rng.normal(0.0, 0.3, q_prev.size)
+                                     for _ in range(6)]
+        for seed in seeds:
+            q = _solve_one(plant, flange, p, seed, q_prev, tcp_offset, tol, angle_tol)
+            if q is not None:
+                break
+        else:
             raise IkError(f"no {info.ee_frame} configuration puts the TCP at target {i} "
                           f"{np.round(p, 4).tolist()} m with the tool down")
-        q_prev = result.GetSolution(q)
-        answers.append(q_prev)
+        q_prev = q
+        answers.append(q)
     return answers
+
+
+def _solve_one(plant: MultibodyPlant, flange, p: np.ndarray, seed: np.ndarray,
+               q_near: np.ndarray, tcp_offset: float, tol: float,
+               angle_tol: float) -> np.ndarray | None:
+    ik = InverseKinematics(plant, with_joint_limits=True)
+    q = ik.q()
+    ik.AddPositionConstraint(flange, [0.0, 0.0, tcp_offset], plant.world_frame(),
+                             p - tol, p + tol)
+    ik.AddOrientationConstraint(flange, RigidTransform().rotation(), plant.world_frame(),
+                                R_WT, angle_tol)
+    prog = ik.get_mutable_prog()
+    prog.AddQuadraticErrorCost(np.eye(q.size), q_near, q)
+    prog.SetInitialGuess(q, seed)
+    result = Solve(prog)
+    return result.GetSolution(q) if result.is_success() else None
 
 
 class TcpPosition(LeafSystem):

@@ -1,9 +1,10 @@
 """Pick-and-place sequencer of the warehouse cell (thesis Sec. 1.5.4, Fig. 1.38).
 
-One operation per cable: approach A (above, then down), grip, up, approach B (above), then
-down to B (the insertion into the clips when filling, checked on the insertion force),
-release, up. Filling: A is the Komax release point, B the cable's warehouse slot; unloading:
-A the slot, B the delivery point of the wiring cell. Motions are rest-to-rest quintic
+One operation per cable: approach A (above, then down), grip, up, approach B (above, then
+just above), slowly down to B (the insertion into the clips when filling, checked on the
+insertion force), release, up. Filling: A is the Komax release point, B the cable's
+warehouse slot; unloading: A the slot, B the delivery point of the wiring cell. Motions are
+rest-to-rest quintic
 (``poly5``, Eq. 4.28-4.32 of the thesis's trajectory chapter) joint segments between
 configurations solved beforehand (:mod:`.warehouse_ik`); the station's joint driver tracks
 the ``position_command``.
@@ -13,7 +14,7 @@ wrist F/T) is compared with the clip's limit (the force at which its tabs reach 
 strain, :func:`ura.systems.cells.clips.force_limit`). After the snap (the force falling
 below ``snap_fraction`` of its peak) a force rising again is the limit tab under the cable:
 seated, the fingertips open. Before the snap, above the limit -> the insertion is
-flagged failed, the arm backs out to B-above and retries, up to ``max_attempts``; a descent
+flagged failed, the arm backs out to just above B and retries, up to ``max_attempts``; a descent
 that ends without the snap (the force falling below ``snap_fraction`` of its peak) is a
 failure too. After the last failed attempt the cable is released above the slot (rejected)
 and the slot stays empty.
@@ -39,9 +40,9 @@ from .gripper_2fg7 import Gripper2FG7Params
 # phases: (name, target waypoint of Operation, kind)
 PHASES = (
     ("a_above", "a_above", "move"), ("a_down", "a", "short"), ("grip", "a", "grip"),
-    ("a_up", "a_above", "short"), ("b_above", "b_above", "move"), ("b_down", "b", "insert"),
-    ("release", "b", "release"), ("b_up", "b_above", "short"),
-    ("back_out", "b_above", "short"), ("reject", "b_above", "release"),
+    ("a_up", "a_above", "short"), ("b_above", "b_above", "move"), ("b_pre", "b_pre", "short"),
+    ("b_down", "b", "insert"), ("release", "b", "release"), ("b_up", "b_above", "short"),
+    ("back_out", "b_pre", "short"), ("reject", "b_pre", "release"),
 )
 PHASE = {name: k for k, (name, _, _) in enumerate(PHASES)}
 
@@ -54,6 +55,7 @@ class Operation:
     a_above: np.ndarray
     a: np.ndarray
     b_above: np.ndarray
+    b_pre: np.ndarray  # just above B: the slow final stroke (the insertion) starts here
     b: np.ndarray
     insert: bool  # monitor the insertion force on the way down to b
 
@@ -62,7 +64,7 @@ class Operation:
 class SequencerTiming:
     move: float = 1.2  # [s] between stations
     short: float = 0.4  # [s] the approach / retreat strokes
-    insert: float = 0.8  # [s] the insertion stroke
+    insert: float = 0.8  # [s] the final (insertion) stroke
     grip_timeout: float = 0.6  # [s]
     release: float = 0.2  # [s] minimum dwell after the fingertips open
     settle: float = 0.3  # [s] after the insertion stroke, the longest wait for the snap
@@ -142,8 +144,8 @@ class WarehouseSequencer(LeafSystem):
         """(n,) joint reference [rad] at time t."""
         q_from = np.asarray(st.q_from)
         dur = self._duration(st.phase) if not st.finished else 0.0
-        if dur <= 0:
-            return self._target(st) if not st.finished else q_from
+        if dur <= 0:  # a wait (grip, release): hold where the phase started
+            return q_from
         return q_from + (self._target(st) - q_from) * poly5((t - st.t0) / dur)
 
     def _command(self, context: Context, out: BasicVector) -> None:
@@ -152,7 +154,8 @@ class WarehouseSequencer(LeafSystem):
     def _gripper_command(self, context: Context, out: BasicVector) -> None:
         st = self._st(context)
         name = PHASES[st.phase][0]
-        holding = not st.finished and name in ("grip", "a_up", "b_above", "b_down", "back_out")
+        holding = not st.finished and name in ("grip", "a_up", "b_above", "b_pre", "b_down",
+                                                "back_out")
         jaw = self.gripper.close_fingertips if holding else self.gripper.open_fingertips
         out.SetFromVector([jaw, self.grip_force])
 
@@ -226,7 +229,7 @@ class WarehouseSequencer(LeafSystem):
             return self._go(st, "reject", t)
         if name == "b_up":
             return self._next_op(st, t, 1)
-        order = ("a_above", "a_down", "grip", "a_up", "b_above", "b_down")
+        order = ("a_above", "a_down", "grip", "a_up", "b_above", "b_pre", "b_down")
         return self._go(st, order[order.index(name) + 1], t)
 
 
