@@ -297,6 +297,8 @@ class TwinResult:
         damping, friction: the twin's final estimates; hidden_damping, hidden_friction: truth.
         active_joints: joints in the curriculum at the end; matched: paired samples.
         log_t, log_corr, log_damping, log_friction: (K,), (K, n) sampled every 0.1 s.
+        traces: {"t": (M,), "reference", "robot", "twin": (M, n)} velocities [rad/s] every
+            update period (the robot's as measured, through LCM).
     """
 
     seconds_to_rho: float | None
@@ -314,6 +316,7 @@ class TwinResult:
     log_corr: np.ndarray
     log_damping: np.ndarray
     log_friction: np.ndarray
+    traces: dict = field(default_factory=dict)
 
 
 def build_twin_diagram(arm: TwinArm, settings: TwinSettings, lcm, *,
@@ -348,6 +351,12 @@ def build_twin_diagram(arm: TwinArm, settings: TwinSettings, lcm, *,
         sink = builder.AddNamedSystem(f"log_{name}", VectorLogSink(n, log_period))
         builder.Connect(twin.GetOutputPort(name), sink.get_input_port())
         loggers[name] = sink
+    for name, port in (("reference", ref.get_output_port(0)),
+                       ("robot", ports.velocity_estimated),
+                       ("twin", twin.GetOutputPort("velocity"))):
+        sink = builder.AddNamedSystem(f"trace_{name}", VectorLogSink(n, settings.dt))
+        builder.Connect(port, sink.get_input_port())
+        loggers[f"trace_{name}"] = sink
     return builder.Build(), twin, loggers
 
 
@@ -398,4 +407,6 @@ def run_twin(arm: TwinArm | None = None, settings: TwinSettings = TwinSettings()
         active_joints=int(cur[0]), matched=int(twin._L.get(x, "matched")[0]),
         log_t=logs["correlation"].sample_times(), log_corr=logs["correlation"].data().T,
         log_damping=logs["damping"].data().T, log_friction=logs["friction"].data().T,
+        traces={"t": logs["trace_twin"].sample_times(),
+                **{k: logs[f"trace_{k}"].data().T for k in ("reference", "robot", "twin")}},
     )
