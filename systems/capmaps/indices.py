@@ -12,8 +12,9 @@ learned Robotic Distance Function (:class:`ura.systems.rdf.RobotRdf`, thesis Sec
   pairs that are within epsilon in >= 95 % of 64 seeded random configurations (they touch
   by construction); a q collides when any such point has f_a < epsilon.
 
-Pairs whose point lies outside the link's bounding ball grown by epsilon are not evaluated
-(a point that far is farther than epsilon from the link; Sec. 3.3.10's culling). Distances
+Pairs whose point lies outside the link's bounding ball or its mesh's bounding box, grown by
+epsilon, are not evaluated (a point that far is farther than epsilon from the link's mesh;
+Sec. 3.3.10's culling), nor configurations already found in collision. Distances
 are those of the plain fitted field (no safety margin), whose held-out error within 5 cm of
 the surface is 1-4 mm (models/rdf/*.json): epsilon should be chosen above it.
 """
@@ -80,6 +81,23 @@ def _rdf(model: str):
     from ura.systems.rdf import RobotRdf
 
     return RobotRdf.load(model, RDF_ORDER, train=False, progress=False)
+
+
+@functools.lru_cache(maxsize=4)
+def _boxes_of(rdf) -> np.ndarray:
+    out = np.empty((len(rdf.link_names), 2, 3))
+    for li, name in enumerate(rdf.link_names):
+        v = np.asarray(rdf.link_mesh(name).vertices, dtype=np.float64)  # link frame
+        X = rdf.X_LM[li]
+        v_m = (v - X[:3, 3]) @ X[:3, :3]  # mesh frame
+        out[li, 0], out[li, 1] = v_m.min(axis=0), v_m.max(axis=0)
+    out.setflags(write=False)
+    return out
+
+
+def _mesh_boxes(rdf) -> np.ndarray:
+    """(L, 2, 3) [m] min / max corners of every link mesh in its mesh frame (cached)."""
+    return _boxes_of(rdf)
 
 
 def _chain(rdf) -> np.ndarray:
@@ -162,27 +180,40 @@ class CollisionEnv:
 
     def _pair_hits(self, rdf, qs: np.ndarray, pairs, pts) -> np.ndarray:
         """(C, len(pairs)) bool: some point of link b within epsilon of link a."""
-        X = rdf.link_poses(qs)  # (C, L, 4, 4)
-        XM = X @ rdf.X_LM[None]
+        XL, XM = self._poses(rdf, qs)
+        flat, off = self._flat(pts)
         out = np.zeros((len(qs), len(pairs)), dtype=bool)
+        none = np.zeros(len(qs), dtype=bool)
         for k, (a, b) in enumerate(pairs):
-            pw = np.einsum("cij,pj->cpi", X[:, b, :3, :3], pts[b]) + X[:, b, None, :3, 3]
-            out[:, k] = self._link_hits(rdf, a, XM[:, a], X[:, a], pw)
+            out[:, k] = self._hits(rdf, XL, XM, a, np.array([b]), flat, off, np.zeros((0, 3)),
+                                   none)
         return out
 
-    def _link_hits(self, rdf, a: int, XM: np.ndarray, XL: np.ndarray, pw: np.ndarray
-                   ) -> np.ndarray:
-        """(C,) bool: some point pw (C, P, 3) [m] has f_a < epsilon (ball-culled)."""
-        cen = np.einsum("cij,j->ci", XL[:, :3, :3], rdf.sphere_center_L[a]) + XL[:, :3, 3]
-        near = ((pw - cen[:, None]) ** 2).sum(-1) < (rdf.sphere_radius[a] + self.epsilon) ** 2
-        ci, pi = np.nonzero(near)
-        hit = np.zeros(len(pw), dtype=bool)
-        if len(ci) == 0:
-            return hit
-        R, t = XM[ci, :3, :3], XM[ci, :3, 3]
-        p_m = np.einsum("kji,kj->ki", R, pw[ci, pi] - t)  # R^T (p - t): mesh frame
-        d, _ = rdf.link_fields(np.full(len(ci), a), p_m)
-        np.logical_or.at(hit, ci, d < self.epsilon)
+    @staticmethod
+    def _poses(rdf, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        XL = np.ascontiguousarray(rdf.link_poses(qs))  # (C, L, 4, 4)
+        return XL, np.ascontiguousarray(XL @ rdf.X_LM[None])
+
+    @staticmethod
+    def _flat(pts) -> tuple[np.ndarray, np.ndarray]:
+        off = np.concatenate([[0], np.cumsum([len(p) for p in pts])]).astype(np.int64)
+        return np.ascontiguousarray(np.concatenate(pts)), off
+
+    def _hits(self, rdf, XL, XM, a: int, partners: np.ndarray, flat, off, env, skip
+              ) -> np.ndarray:
+        """(C,) bool: a partner's surface point or an environment point has f_a < epsilon.
+
+        Configurations with ``skip`` True are not evaluated (reported False).
+        """
+        from ._kernels_coll import cull_link
+
+        cfg, p_m = cull_link(XL, XM, a, partners.astype(np.int64), rdf.sphere_center_L,
+                             rdf.sphere_radius, _mesh_boxes(rdf), flat, off, env,
+                             float(self.epsilon), skip)
+        hit = np.zeros(len(XL), dtype=bool)
+        if len(cfg):
+            d, _ = rdf.link_fields(np.full(len(cfg), a), p_m)
+            hit[cfg[d < self.epsilon]] = True
         return hit
 
     # ------------------------------------------------------------------ the test
@@ -197,17 +228,16 @@ class CollisionEnv:
             return free
         s = self._setup(robot)
         rdf, pairs, pts = s["rdf"], s["pairs"], s["link_points"]
-        env = self.points
+        flat, off = self._flat(pts)
+        env = np.ascontiguousarray(self.points)
+        L = len(rdf.link_names)
+        partners = [np.array([b for (a2, b) in pairs if a2 == a], dtype=np.int64)
+                    for a in range(L)]
         for lo in range(0, len(q), _BATCH):
-            qb = q[lo: lo + _BATCH]
-            hit = np.zeros(len(qb), dtype=bool)
-            if pairs:
-                hit |= self._pair_hits(rdf, qb, pairs, pts).any(axis=1)
-            if len(env):
-                X = rdf.link_poses(qb)
-                XM = X @ rdf.X_LM[None]
-                pw = np.broadcast_to(env, (len(qb), len(env), 3))
-                for a in range(len(rdf.link_names)):
-                    hit |= self._link_hits(rdf, a, XM[:, a], X[:, a], pw)
+            XL, XM = self._poses(rdf, q[lo: lo + _BATCH])
+            hit = np.zeros(len(XL), dtype=bool)
+            for a in range(L):
+                if len(partners[a]) or len(env):
+                    hit |= self._hits(rdf, XL, XM, a, partners[a], flat, off, env, hit)
             free[lo: lo + _BATCH] = ~hit
         return free
