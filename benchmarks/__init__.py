@@ -18,6 +18,7 @@ BENCHMARKS: dict[str, str] = {
     "rdf": "ura.benchmarks.rdf",
     "ca": "ura.benchmarks.ca",
     "climber": "ura.benchmarks.climber",
+    "capmap": "ura.benchmarks.capmap",
     "clips": "ura.benchmarks.clips",
     "real2sim": "ura.benchmarks.real2sim",
 }
