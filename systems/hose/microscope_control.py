@@ -9,7 +9,8 @@ optical axis, away from the camera):
   the hose pose at enable time translated by ``p_C`` (expressed in C), a pose offset;
 * ``dp_C`` (3,) [m]: the last increment (zero when not iterating);
 * ``status`` (1,): :data:`IDLE` 0, :data:`ITERATING` 1, :data:`CONVERGED` 2, :data:`FAILED` 3;
-* ``metric`` (1,): D_c [px] (centring) or the last F_c (autofocus).
+* ``metric`` (1,): D_c [px] (centring) or the last F_c (autofocus);
+* ``iterations`` (1,): robot moves made since the start.
 
 Input ``enable`` (1,) (unconnected: enabled): > 0.5 runs the algorithm; <= 0.5 freezes it
 (status and ``p_C`` held, ``dp_C`` = 0). A rising edge (disabled -> enabled) restarts it from
@@ -121,6 +122,8 @@ class _VisionLoop(LeafSystem):
             [float(self.loop_state(c).status)]), prerequisites_of_calc=dep)
         self.DeclareVectorOutputPort("metric", 1, lambda c, o: o.SetFromVector(
             [self.loop_state(c).metric]), prerequisites_of_calc=dep)
+        self.DeclareVectorOutputPort("iterations", 1, lambda c, o: o.SetFromVector(
+            [float(self.loop_state(c).iteration)]), prerequisites_of_calc=dep)
 
     def loop_state(self, context: Context) -> _LoopState:
         """The algorithm's state: status, iteration, p_C, metric, history, reason."""

@@ -41,6 +41,7 @@ from .microscope import MicroscopeOptics, add_simulated_microscope
 from .microscope_control import (
     CONVERGED,
     FAILED,
+    IDLE,
     ITERATING,
     AutofocusParams,
     CentringParams,
@@ -100,8 +101,14 @@ class CutInspectSequencer(LeafSystem):
     """Centring -> focus -> inspect (module docstring). One tick per ``period`` [s].
 
     Inputs: ``centring_status``, ``focus_status`` (1,) (microscope_control codes),
-    ``color_image``. Outputs: ``enable_centring``, ``enable_focus`` (1,), ``status`` (1,)
-    (ITERATING / CONVERGED = inspected clean / FAILED, with the reason in the state).
+    ``color_image``; optional (unconnected: as noted) ``request`` (1,) (> 0.5 starts an
+    inspection, <= 0.5 resets to idle for the next hose; unconnected: start at once),
+    ``centring_iterations``, ``focus_iterations``, ``focus_metric`` (1,) (the loops' outputs, for
+    ``inspect_status``; unconnected: 0, 0, NaN).
+    Outputs: ``enable_centring``, ``enable_focus`` (1,); ``status`` (1,) (IDLE / ITERATING /
+    CONVERGED = inspected clean / FAILED, the reason in the state); ``inspect_status`` (4,) =
+    [the workflow's inspection state (0 idle, 1 running, 2 ok, 3 focus failed / not
+    inspectable, 4 defect), centring iterations, focus iterations, F_c].
     State: abstract (phase, status, reason, the section quality, the frames seen, for Fig. 1.23).
     """
 
@@ -113,22 +120,50 @@ class CutInspectSequencer(LeafSystem):
         self._fs = self.DeclareVectorInputPort("focus_status", 1)
         self._img = self.DeclareAbstractInputPort("color_image", AbstractValue.Make(
             ImageRgba8U(width, height)))
+        self._req = self.DeclareVectorInputPort("request", 1)
+        self._ci = self.DeclareVectorInputPort("centring_iterations", 1)
+        self._fi = self.DeclareVectorInputPort("focus_iterations", 1)
+        self._fm = self.DeclareVectorInputPort("focus_metric", 1)
         self.DeclareAbstractState(AbstractValue.Make(_SeqState()))
         self.DeclarePeriodicUnrestrictedUpdateEvent(float(period), 0.0, self._tick)
         dep = {self.all_state_ticket()}
-        self.DeclareVectorOutputPort("enable_centring", 1, lambda c, o: o.SetFromVector(
-            [1.0 if self.seq_state(c).phase == 0 else 0.0]), prerequisites_of_calc=dep)
-        self.DeclareVectorOutputPort("enable_focus", 1, lambda c, o: o.SetFromVector(
-            [1.0 if self.seq_state(c).phase == 1 else 0.0]), prerequisites_of_calc=dep)
+
+        def enable(phase: int):
+            def calc(c: Context, o) -> None:
+                s = self.seq_state(c)
+                o.SetFromVector([1.0 if s.phase == phase and s.status == ITERATING else 0.0])
+            return calc
+
+        self.DeclareVectorOutputPort("enable_centring", 1, enable(0), prerequisites_of_calc=dep)
+        self.DeclareVectorOutputPort("enable_focus", 1, enable(1), prerequisites_of_calc=dep)
         self.DeclareVectorOutputPort("status", 1, lambda c, o: o.SetFromVector(
             [float(self.seq_state(c).status)]), prerequisites_of_calc=dep)
+        self.DeclareVectorOutputPort("inspect_status", 4, self._inspect_status)
 
     def seq_state(self, context: Context) -> _SeqState:
         return context.get_abstract_state(0).get_value()
 
+    def _opt(self, port, context: Context, default: float) -> float:
+        return float(port.Eval(context)[0]) if port.HasValue(context) else default
+
+    def _inspect_status(self, context: Context, out) -> None:
+        s = self.seq_state(context)
+        code = {IDLE: 0, ITERATING: 1, CONVERGED: 2}.get(s.status)
+        if code is None:
+            code = 4 if s.quality is not None and s.quality.burr else 3
+        out.SetFromVector([float(code), self._opt(self._ci, context, 0.0),
+                           self._opt(self._fi, context, 0.0),
+                           self._opt(self._fm, context, math.nan)])
+
     def _tick(self, context: Context, state: State) -> None:
         old = self.seq_state(context)
         s = _SeqState(old.phase, old.status, old.reason, old.quality, old.frames)
+        requested = self._opt(self._req, context, 1.0) > 0.5
+        if not requested:
+            state.get_mutable_abstract_state(0).set_value(_SeqState(status=IDLE))
+            return
+        if s.status == IDLE:
+            s = _SeqState()
         if s.status != ITERATING:
             state.get_mutable_abstract_state(0).set_value(s)
             return
