@@ -255,3 +255,26 @@ def test_cutter_system_on_emulated_board(emu):
     assert st[3] == CUTTER_UNPLUGGED and st[5] == 0.0
     assert "unplugged" in cs.fault(ctx)[1]
     cs.backend.close()
+
+
+def test_emulator_command_line_in_another_process():
+    import json
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "ura.systems.hardware.cutter_emulator",
+                             "--duration", "2", "--feed", "200", "--homing-feed", "200"],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        port = json.loads(proc.stdout.readline())["port"]
+        with CutterHost(port, timeout=0.5) as h:
+            h.home()
+            h.wait_idle(2.0)
+            h.cut()
+            assert h.wait_idle(2.0).cuts == 1
+        out, _ = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["cuts"] == 1 and summary["homed"] and summary["fault"] == 0

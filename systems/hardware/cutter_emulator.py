@@ -282,3 +282,42 @@ class CutterEmulator:
                     if reply is not None:
                         self.replies.append(reply)
                         os.write(master, reply)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m ura.systems.hardware.cutter_emulator``: an emulated cutter for ``ura hw``
+    runs and manual tests. Prints ``{"port": ...}`` once the pty is up, then a JSON summary
+    (requests, cuts, fault, position) when the duration ends or on Ctrl-C."""
+    import argparse
+    import json
+    import math
+
+    p = argparse.ArgumentParser(prog="python -m ura.systems.hardware.cutter_emulator",
+                                description="Emulate the hose cutter's Arduino on a pty.")
+    p.add_argument("--duration", type=float, default=math.inf, help="[s] wall clock")
+    p.add_argument("--feed", type=float, default=2.5, help="[mm/s] moves and cuts")
+    p.add_argument("--homing-feed", type=float, default=2.0, help="[mm/s]")
+    p.add_argument("--start-mm", type=float, default=10.0, help="cart position at power-up")
+    p.add_argument("--stall-at-mm", type=float, default=None, help="inject a jam there")
+    p.add_argument("--no-endstop", action="store_true", help="the endstop never closes")
+    a = p.parse_args(argv)
+    if not (a.feed > 0 and a.homing_feed > 0 and a.duration > 0):
+        p.error("--feed, --homing-feed and --duration must be > 0")
+    emu = CutterEmulator(feed_mm_s=a.feed, homing_mm_s=a.homing_feed, start_mm=a.start_mm)
+    emu.endstop_ok = not a.no_endstop
+    emu.inject_stall(a.stall_at_mm)
+    with emu:
+        print(json.dumps({"port": emu.port}), flush=True)
+        t_end = time.monotonic() + a.duration
+        try:
+            while time.monotonic() < t_end:
+                time.sleep(min(0.1, max(0.0, t_end - time.monotonic())))
+        except KeyboardInterrupt:
+            pass
+        print(json.dumps({"requests": len(emu.requests), "cuts": emu.cuts, "fault": emu.fault,
+                          "position_mm": emu.position_mm, "homed": emu.homed}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
