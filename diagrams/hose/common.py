@@ -27,6 +27,9 @@ from ura.systems.tactile.taxels import READOUT_PRESSURE_MAP
 
 from ..scenario import Scenario, ScenarioError
 
+HW_MISSING = ("{}: simulation only: the hardware hose cell needs the UR5e's Cartesian TCP "
+              "interface (the tactile station's hardware wrist is the 3-joint bench) and a hose "
+              "scene for the emulated tactile board; neither exists yet")
 CONTROL_PERIOD = 0.02  # [s] controllers, the cell model and the taxel board (50 Hz)
 
 
@@ -138,6 +141,6 @@ def wire_controller(builder: DiagramBuilder, cell: CellHandles, ctrl: LeafSystem
     builder.Connect(cell.model.GetOutputPort("tcp_state"), ctrl.GetInputPort("tcp_state"))
 
 
-__all__ = ["CONTROL_PERIOD", "CellHandles", "CentroidEstimator", "HoseCellStation",
+__all__ = ["CONTROL_PERIOD", "HW_MISSING", "CellHandles", "CentroidEstimator", "HoseCellStation",
            "add_hose_cell", "gauge_of", "grasp_of", "hose_of", "pins_of", "probe_of", "spec_of",
            "wire_controller"]

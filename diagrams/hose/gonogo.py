@@ -44,6 +44,7 @@ from ura.systems.hose.gonogo import (
 from ..app import AppDiagram, add_logger
 from ..scenario import Scenario, ScenarioError
 from .common import (
+    HW_MISSING,
     HoseCellStation,
     add_hose_cell,
     gauge_of,
@@ -78,8 +79,7 @@ def build_go_nogo_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
                           hw: Any = None) -> AppDiagram:
     """Fig. 1.22 tests + the confusion batch side by side (module docstring)."""
     if hardware:
-        raise ScenarioError("hose_go_nogo: only the simulated cell is wired (see the "
-                            "hose_cell report: the UR5e Cartesian interface is missing)")
+        raise ScenarioError(HW_MISSING.format("hose_go_nogo"))
     from ..scenario_hose import layout_of
 
     spec = spec_of(scenario)

@@ -51,6 +51,7 @@ from ura.systems.hose.workflow import (
 from ..app import AppDiagram, add_logger
 from ..scenario import Scenario, ScenarioError
 from .common import (
+    HW_MISSING,
     HoseCellStation,
     add_hose_cell,
     grasp_of,
@@ -86,8 +87,7 @@ def build_qc_cell_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
                           hw: Any = None) -> AppDiagram:
     """The workflow per hose (module docstring)."""
     if hardware:
-        raise ScenarioError("hose_qc_cell: only the simulated cell is wired (see the hose_cell "
-                            "report: the UR5e Cartesian interface is missing)")
+        raise ScenarioError(HW_MISSING.format("hose_qc_cell"))
     from ..scenario_hose import layout_of
 
     spec = spec_of(scenario)

@@ -12,8 +12,8 @@ C_I above C_It (0.04 mm), retract, next point; found = the centring validation d
 
 Metrics: attempts (points tried, the successful one included) per D: median / max / mean, the
 found rate over all trials, the trials, per-trial errors and attempts, the thesis' figures
-(12 attempts at D = 10 mm, up to 16 at D = 5 mm) and the expected worst count of a uniform
-spiral covering the error disc (pi (e + D/2)^2 / (D/2)^2 points) beside them.
+(12 attempts at D = 10 mm, up to 16 at D = 5 mm) and an upper bound beside them: the points
+of a uniform spiral covering the error disc grown by D / 2, pi (e + D/2)^2 / (D/2)^2.
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from ura.systems.hose.spiral import FOUND, SEARCH_NAMES, SpiralParams, SpiralSea
 from ..app import AppDiagram, add_logger
 from ..scenario import Scenario, ScenarioError
 from .common import (
+    HW_MISSING,
     HoseCellStation,
     add_hose_cell,
     grasp_of,
@@ -58,8 +59,7 @@ def build_spiral_search_diagram(scenario: Scenario, meshcat: Meshcat | None = No
                                 hw: Any = None) -> AppDiagram:
     """Spiral-search trials side by side (module docstring)."""
     if hardware:
-        raise ScenarioError("hose_spiral_search: only the simulated cell is wired (see the "
-                            "hose_cell report: the UR5e Cartesian interface is missing)")
+        raise ScenarioError(HW_MISSING.format("hose_spiral_search"))
     from ..scenario_hose import layout_of
 
     spec = spec_of(scenario)
@@ -132,7 +132,7 @@ def spiral_metrics(data: dict[str, np.ndarray], trials: list[dict[str, Any]],
         out[f"attempts_{key}_mean"] = float(a.mean()) if a.size else math.nan
         out[f"found_rate_{key}"] = float(np.mean(found)) if found else 0.0
         e, r = spec.placement_error_mm, D_mm / 2
-        out[f"expected_worst_attempts_{key}"] = round(math.pi * (e + r) ** 2 / r**2, 1)
+        out[f"attempts_bound_{key}"] = round(math.pi * (e + r) ** 2 / r**2, 1)
         found_all.extend(found)
     out["found_rate"] = float(np.mean(found_all)) if found_all else 0.0
     out["trials"] = len(trials)

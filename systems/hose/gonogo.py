@@ -157,13 +157,15 @@ class GoNoGoController(LeafSystem):
     Input ports: ``centroid`` (2,) [m], ``tcp_state`` (3,) [m]. Output ports: ``tcp_desired``
     (3,) [m], ``gripper`` (1,) (1 = closed), ``status`` (5,) = [decision (DECISION_NAMES),
     probe phase, s at the stop [m], C_I at the stop [m], max C_I [m]].
-    Discrete state: [decision, probe (PROBE_FIELDS), command (3,)].
+    Discrete state: [decision, probe (PROBE_FIELDS), command (3,)]; it starts after ``delay``
+    [s] (the grasp settling on a plant).
     """
 
     def __init__(self, params: GoNoGoParams, start: np.ndarray,
-                 axis: np.ndarray = (1, 0, 0)) -> None:
+                 axis: np.ndarray = (1, 0, 0), delay: float = 0.0) -> None:
         super().__init__()
         self._q = params
+        self._delay = float(delay)
         self._start = np.asarray(start, float)
         self._axis = np.asarray(axis, float)
         self._c = self.DeclareVectorInputPort("centroid", 2)
@@ -174,12 +176,15 @@ class GoNoGoController(LeafSystem):
         self.DeclarePeriodicDiscreteUpdateEvent(params.probe.period, 0.0, self._update)
         self.DeclareVectorOutputPort("tcp_desired", 3, self._out_cmd,
                                      prerequisites_of_calc={self.xd_ticket()})
-        self.DeclareVectorOutputPort("gripper", 1, lambda c, o: o.SetFromVector([1.0]))
+        self.DeclareVectorOutputPort("gripper", 1, lambda c, o: o.SetFromVector([1.0]),
+                                     prerequisites_of_calc={self.nothing_ticket()})
         self.DeclareVectorOutputPort("status", 5, self._out_status,
                                      prerequisites_of_calc={self.xd_ticket()})
 
     def _update(self, context: Context, discrete_state: DiscreteValues) -> None:
         x = context.get_discrete_state(self._xd).value()
+        if context.get_time() < self._delay:  # e.g. the fingers still closing
+            return
         xs, cmd = gonogo_step(x[: self._n], self._q, self._start, self._axis,
                               np.asarray(self._tcp.Eval(context), float),
                               np.asarray(self._c.Eval(context), float))
