@@ -133,6 +133,14 @@ def test_a_new_environment_adds_index_map_rows_only(tmp_path) -> None:
     assert set(store.evaluations(m)) == {KINEMATIC, "collision:self"}
     c = store.voxel_indices(m, "collision:self")["C"]
     assert np.isfinite(c).all() and ((c >= 0) & (c <= 1)).all()
+    # a voxel outside the collision build: M_k from the kinematic evaluation, C_k null
+    build_map(url, SPEC, progress=False, voxel_ids=np.array([95]))
+    ref = evaluate_voxels(SPEC, np.array([93, 95]))
+    q95 = query_position(store, m, voxel_center_of(SPEC, np.array([95]))[0])
+    assert q95["evaluation"] == "collision:self" and q95["C_k"] is None
+    assert q95["M_k"] == pytest.approx(ref.M[1], rel=1e-12)
+    q93 = query_position(store, m, voxel_center_of(SPEC, np.array([93]))[0])
+    assert q93["C_k"] == pytest.approx(c[0], abs=0) and q93["M_k"] == pytest.approx(ref.M[0])
 
 
 def test_storage_figures_are_compact() -> None:

@@ -5,7 +5,8 @@ when it is first created, so a resumed build cuts the same batches). Each batch 
 (``evaluate.evaluate_voxels``: IK of all P poses, D_k, B_k, M_k, C_k) serially or on Ray
 (``distributed``), then written in ONE transaction together with its ``batch_done`` journal
 row. A build killed at any moment (SIGKILL included) therefore leaves whole batches only; the
-next build reads the journal, skips those and writes the rest: no duplicate, no missing row.
+next build skips the voxels whose rows exist and writes the rest: no duplicate, no missing
+row (and a build of a subset of the voxels can be completed later).
 Two builds of the same map at once: the second refuses (``CapmapBusy``) or, with
 ``wait=True``, waits for the first (``Store.build_lock``).
 """
@@ -155,15 +156,19 @@ def build_map(db: str | Path | Store, spec: MapSpec, *, collision: str | None = 
         eid = store.ensure_evaluation(m, name, {"collision": collision,
                                                 "env": None if env is None else env.key()})
         batches = plan_batches(m.n_voxels, m.batch_voxels, voxel_ids)
-        done, geometry = store.done_batches(m, eid)
-        todo = [(b, ids) for b, ids in enumerate(batches) if ids.size and b not in done]
-        report = BuildReport(m.id, m.fingerprint, name, sum(1 for x in batches if x.size), 0,
-                             sum(1 for b, x in enumerate(batches) if x.size and b in done),
+        done, geometry = store.built_voxels(m, eid)
+        todo = []
+        for b, ids in enumerate(batches):
+            rest = np.array([v for v in ids if int(v) not in done], dtype=np.int64)
+            if rest.size:
+                todo.append((b, rest))
+        n_batches = sum(1 for x in batches if x.size)
+        report = BuildReport(m.id, m.fingerprint, name, n_batches, 0, n_batches - len(todo),
                              mode=mode_name(workers, ray_address))
         bar = _progress(len(todo), progress, f"capmap {spec.robot} r={spec.resolution}")
         for b, vb, seconds in evaluate_batches(spec, todo, collision, env, workers=workers,
                                                ray_address=ray_address):
-            store.write_batch(m, eid, b, vb, with_geometry=b not in geometry, seconds=seconds)
+            store.write_batch(m, eid, b, vb, have_geometry=geometry, seconds=seconds)
             report.batches_written += 1
             report.voxels += len(vb.voxel_ids)
             report.solutions += len(vb.sol_voxel)

@@ -22,7 +22,8 @@ solution would cost ~40-60 B of row overhead each (gigabytes, hours of inserts).
   new metric or environment adds an ``evaluation`` and its ``index_map`` rows only; voxel and
   joint values stay untouched.
 * ``batch_done``: the build's journal; a batch's rows and its journal row are one transaction,
-  so a build killed at any moment resumes with no duplicate and no missing row.
+  so a build killed at any moment leaves whole batches only, and the next build skips the
+  voxels whose rows exist: no duplicate and no missing row.
 
 Bytes per pose: 1 bit for the flag plus the voxel row's share; per solution 4 + 4 n bytes of
 joint values + 4 B + 1 bit of index map, plus B-tree/page overhead (``storage_figures`` measures
@@ -137,6 +138,7 @@ batch_done_t = Table(
     "batch_done", metadata,
     Column("eval_id", ForeignKey("evaluation.id"), primary_key=True),
     Column("batch_no", Integer, primary_key=True, autoincrement=False),
+    Column("first_voxel", Integer, primary_key=True, autoincrement=False),
     Column("map_id", Integer, nullable=False),
     Column("n_voxels", Integer, nullable=False),
     Column("seconds", Double, nullable=False))
@@ -297,42 +299,55 @@ class Store:
         return {r.name: int(r.id) for r in rows}
 
     # ---- the build journal ----------------------------------------------------------------
-    def done_batches(self, m: MapRecord, eval_id: int) -> tuple[set[int], set[int]]:
-        """(batches of evaluation ``eval_id`` done, batches whose geometry rows exist)."""
+    def built_voxels(self, m: MapRecord, eval_id: int) -> tuple[set[int], set[int]]:
+        """(voxels with an index-map row of evaluation ``eval_id``, voxels with geometry rows).
+        A voxel's rows are written in one transaction with its batch's journal row, so a
+        voxel listed here is complete."""
         with self.engine.connect() as conn:
-            rows = conn.execute(select(batch_done_t.c.batch_no, batch_done_t.c.eval_id).where(
-                batch_done_t.c.map_id == m.id)).all()
-        return ({r.batch_no for r in rows if r.eval_id == eval_id}, {r.batch_no for r in rows})
+            ev = conn.execute(select(index_map_t.c.voxel_id).where(
+                index_map_t.c.eval_id == eval_id)).scalars().all()
+            geo = conn.execute(select(voxel_t.c.voxel_id).where(
+                voxel_t.c.map_id == m.id)).scalars().all()
+        return set(ev), set(geo)
 
     def write_batch(self, m: MapRecord, eval_id: int, batch_no: int, vb: Any,
-                    with_geometry: bool, seconds: float = 0.0) -> None:
-        """One transaction: the batch's voxel + joint rows (if ``with_geometry``), its index-map
-        rows and its journal row. ``vb`` is an ``evaluate.VoxelBatch``."""
+                    have_geometry: set[int] | frozenset[int] = frozenset(),
+                    seconds: float = 0.0) -> None:
+        """One transaction: the batch's voxel + joint rows (for the voxels not in
+        ``have_geometry``), its index-map rows and its ``batch_done`` journal row. ``vb`` is an
+        ``evaluate.VoxelBatch``."""
         vox, jv, im = batch_rows(m, eval_id, vb)
+        vox = [r for r in vox if r["voxel_id"] not in have_geometry]
+        jv = [r for r in jv if r["voxel_id"] not in have_geometry]
         with self.engine.begin() as conn:
-            if with_geometry:
+            if vox:
                 conn.execute(insert(voxel_t), vox)
-                if jv:
-                    conn.execute(insert(joint_values_t), jv)
+            if jv:
+                conn.execute(insert(joint_values_t), jv)
             conn.execute(insert(index_map_t), im)
             conn.execute(insert(batch_done_t).values(
-                eval_id=eval_id, batch_no=int(batch_no), map_id=m.id,
-                n_voxels=len(vox), seconds=float(seconds)))
+                eval_id=eval_id, batch_no=int(batch_no), first_voxel=int(min(vb.voxel_ids)),
+                map_id=m.id, n_voxels=len(im), seconds=float(seconds)))
 
     # ---- reads ------------------------------------------------------------------------------
     def voxel_indices(self, m: MapRecord, eval_name: str | None = None,
                       voxel_ids: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """Per built voxel (sorted by id): ``voxel_ids``, ``center`` (K,3) [m], ``D`` [%], ``B``,
         ``M`` and ``C`` of evaluation ``eval_name`` (default: the collision one if any, else
-        kinematic; NaN where that evaluation has no value)."""
+        kinematic). M does not depend on the environment: where the evaluation has no value
+        for a voxel, the kinematic evaluation's M is used. NaN where none has a value."""
         name = eval_name or self.default_evaluation(m)
         with self.engine.connect() as conn:
             eid = self._eval_id(conn, m.id, name) if name else None
-            im = index_map_t.alias("im")
+            kid = self._eval_id(conn, m.id, KINEMATIC)
+            ev, kin = index_map_t.alias("ev"), index_map_t.alias("kin")
             q = (select(voxel_t.c.voxel_id, voxel_t.c.x, voxel_t.c.y, voxel_t.c.z, voxel_t.c.D,
-                        voxel_t.c.B, im.c.M, im.c.C)
-                 .select_from(voxel_t.outerjoin(im, (im.c.voxel_id == voxel_t.c.voxel_id)
-                                                & (im.c.eval_id == (eid if eid else -1))))
+                        voxel_t.c.B, func.coalesce(ev.c.M, kin.c.M).label("M"), ev.c.C)
+                 .select_from(
+                     voxel_t.outerjoin(ev, (ev.c.voxel_id == voxel_t.c.voxel_id)
+                                       & (ev.c.eval_id == (eid if eid else -1)))
+                     .outerjoin(kin, (kin.c.voxel_id == voxel_t.c.voxel_id)
+                                & (kin.c.eval_id == (kid if kid else -1))))
                  .where(voxel_t.c.map_id == m.id).order_by(voxel_t.c.voxel_id))
             if voxel_ids is not None:
                 q = q.where(voxel_t.c.voxel_id.in_([int(v) for v in voxel_ids]))
@@ -370,6 +385,9 @@ class Store:
             eid = self._eval_id(conn, m.id, name) if name else None
             i = None if eid is None else conn.execute(select(index_map_t).where(
                 index_map_t.c.eval_id == eid, index_map_t.c.voxel_id == int(voxel_id))).first()
+            kid = self._eval_id(conn, m.id, KINEMATIC)
+            k = None if kid is None or kid == eid else conn.execute(select(index_map_t).where(
+                index_map_t.c.eval_id == kid, index_map_t.c.voxel_id == int(voxel_id))).first()
         s = 0 if j is None else int(j.n_solutions)
         pose_dt = _pose_dtype(m.n_poses)
         out: dict[str, Any] = {
@@ -382,8 +400,10 @@ class Store:
                   np.zeros((0, 0))),
             "manip": None, "collision_free": None,
             "M": None if i is None else i.M, "C": None if i is None else i.C}
-        if i is not None and i.manip is not None:
-            out["manip"] = np.frombuffer(i.manip, "<f4").astype(float)
+        src = i if i is not None and i.manip is not None else k  # m: environment-free
+        if src is not None and src.manip is not None:
+            out["manip"] = np.frombuffer(src.manip, "<f4").astype(float)
+            out["M"] = src.M if out["M"] is None else out["M"]
         if i is not None and i.collision_free is not None:
             out["collision_free"] = _unpack(i.collision_free, s)
         return out

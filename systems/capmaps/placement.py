@@ -10,6 +10,9 @@ the evaluation has a collision check, Eq. 3.94). Its manipulability is the best 
 those solutions (Eq. 3.91). Score of a base = fraction of task poses reached + mean
 manipulability of the reached ones (0 if none): reach dominates, manipulability breaks ties.
 
+With a collision evaluation, a voxel it does not cover (a partial collision build) counts
+as not reached: ask for ``evaluation="kinematic"`` to ignore collisions there.
+
 The answer is exact for task poses on the map's samples (voxel centre, sampled orientation);
 otherwise it is the map's approximation, and ``position_error`` / ``angle_error`` say how far
 the nearest sample was.
@@ -22,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .db import MapRecord, Store
+from .db import KINEMATIC, MapRecord, Store
 from .query import nearest_pose_index, voxel_of
 from .spec import CapmapInputError
 
@@ -95,6 +98,8 @@ class _VoxelCache:
                 ok = np.ones(len(d["pose"]), bool)
                 if d["collision_free"] is not None:
                     ok &= d["collision_free"]
+                elif self.evaluation not in (None, KINEMATIC):
+                    ok[:] = False  # the collision evaluation does not cover this voxel
                 manip = d["manip"] if d["manip"] is not None else np.zeros(len(d["pose"]))
                 table: dict[int, float] = {}
                 for p, mv in zip(d["pose"][ok], manip[ok], strict=True):
