@@ -24,6 +24,7 @@ import trimesh
 
 from .cp import CPField, fit_link_cp, select_rank
 from .errors import MissingWeightsError, RdfInputError, WeightsMismatchError
+from .farfield import FarField, FarFieldMixin, FarFieldPairs
 from .fast import PairEvaluator
 from .kinematics import PRISMATIC, REVOLUTE, WELD, KinematicTree
 from .link import DEFAULT_TAU, LinkSdf, SdfBatch, _check_points
@@ -175,7 +176,7 @@ def kinematic_tree_from_plant(plant, instance, controlled: Sequence[str]) -> Kin
                          q_index, q_fixed, len(names))
 
 
-class RobotRdf(LinkMinimaMixin):
+class RobotRdf(LinkMinimaMixin, FarFieldMixin):
     """Robot distance function of one registry robot (see the module docstring).
 
     Build with :meth:`load`. ``link_names``, ``nq`` and ``joint_names`` describe what
@@ -185,7 +186,8 @@ class RobotRdf(LinkMinimaMixin):
     def __init__(self, robot_name: str, weights: RobotWeights, tree: KinematicTree,
                  joint_names: Sequence[str], projection: str = "sphere",
                  tau: float = DEFAULT_TAU, fields: Mapping[int, CPField] | None = None,
-                 source: Path | None = None, margins: np.ndarray | None = None) -> None:
+                 source: Path | None = None, margins: np.ndarray | None = None,
+                 far_fields: Mapping[int, FarField] | None = None) -> None:
         self.robot_name = robot_name
         self.weights = weights
         self.tree = tree
@@ -244,7 +246,15 @@ class RobotRdf(LinkMinimaMixin):
         # given, else those stored with the weights for this evaluator (None: none)
         self._margins = (np.asarray(margins, float).copy() if margins is not None
                          else stored_margins(weights, self.link_names, projection, tau)
-                         if not self.cp_fields else None)
+                         if not (self.cp_fields or far_fields) else None)
+        # exact far fields beyond the training ball (:mod:`.farfield`), {mesh index: table}:
+        # every pair evaluation blends into them; the compiled link_minima kernel (whose
+        # bound tables follow the plain extension) is then not used
+        self.far_fields = dict(far_fields or {})
+        if self.far_fields:
+            self._pairs = FarFieldPairs(self._batch, [self.far_fields.get(
+                weights.links[n][0]) for n in self.link_names])
+            self._kernel = False
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -259,6 +269,7 @@ class RobotRdf(LinkMinimaMixin):
         tau: float = DEFAULT_TAU,
         check_source: bool = True,
         progress: bool = True,
+        far_field: bool = False,
         **train_kwargs,
     ) -> RobotRdf:
         """Load the weights of ``robot_name`` at ``order`` (training them on first use).
@@ -275,6 +286,7 @@ class RobotRdf(LinkMinimaMixin):
             check_source: verify that the URDF's visual meshes still hash to what the
                 weights were trained on (WeightsMismatchError otherwise).
             progress: tqdm bar while training.
+            far_field: blend into the exact far field (:meth:`with_far_field`, cached).
             train_kwargs: passed to :func:`~.weights.train_robot` (config, ...).
         """
         from ura import models
@@ -309,7 +321,8 @@ class RobotRdf(LinkMinimaMixin):
         plant.Finalize()
         (instance,) = instances.values()
         tree = kinematic_tree_from_plant(plant, instance, info.joint_names)
-        return cls(robot_name, weights, tree, info.joint_names, projection, tau, source=stem)
+        rdf = cls(robot_name, weights, tree, info.joint_names, projection, tau, source=stem)
+        return rdf.with_far_field() if far_field else rdf
 
     def compress(self, max_error: float = 1e-3, max_rank: int | None = None,
                  rank: int | None = None, samples: int = 3000, seed: int = 0) -> RobotRdf:
@@ -337,7 +350,8 @@ class RobotRdf(LinkMinimaMixin):
         margins = (self._margins + max_error
                    if rank is None and self._margins is not None else None)
         return RobotRdf(self.robot_name, self.weights, self.tree, self.joint_names,
-                        self.projection, self.tau, fields, self.source, margins)
+                        self.projection, self.tau, fields, self.source, margins,
+                        self.far_fields or None)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -370,7 +384,7 @@ class RobotRdf(LinkMinimaMixin):
         i, x_lm = self._link(name)
         p = _check_points(p_L, "p_L")
         r, t = x_lm[:3, :3], x_lm[:3, 3]
-        d, g = self._sdfs[i]((p - t) @ r)  # p_M = R^T (p_L - t)
+        d, g = self._mesh_field(i, (p - t) @ r)  # p_M = R^T (p_L - t)
         return d, g @ r.T
 
     @property
@@ -397,8 +411,9 @@ class RobotRdf(LinkMinimaMixin):
         near-surface points per mesh (:func:`~.margins.calibrate_weights`, ~5 s per 1e5
         points and mesh) and use them from now on (in memory; the stored ones are written
         by :func:`~.weights.train_robot`). Returns {link: margin record}."""
-        recs = calibrate_weights(self.weights, self.projection, self.tau, n, seed,
-                                 self.cp_fields)
+        recs = (self._calibrate_far(n, seed) if self.far_fields else
+                calibrate_weights(self.weights, self.projection, self.tau, n, seed,
+                                  self.cp_fields))
         per = {name: recs[self.weights.links[name][0]] for name in self.link_names}
         self._margins = np.array([per[n]["margin_m"] for n in self.link_names])
         return per

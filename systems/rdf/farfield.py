@@ -1,0 +1,310 @@
+"""An exact far field for the link SDFs away from the surface (issue 20).
+
+Pure numpy (+ the exact mesh distance of :class:`~.meshes.MeshSdf` to build the tables).
+
+Outside the training ball |x| <= 1 (normalised coordinates x = (p - c)/s, Eq. 3.35) the
+Bernstein field is extended by projection (Eq. 3.37-3.40, :mod:`.projection`):
+f_B(pi(x)) + d. That extension overestimates by construction: the radial projection pi(x) is
+not on the segment from x to its closest surface point, so by the triangle inequality
+f_B(pi) + |x - pi| >= f_exact(x) (for an exact f_B), and it carries the fit's error at pi;
+inside the ball, a few centimetres from the surface, the order-8 fit's own error is up to a
+third of the distance (``ura bench rdf``: ``tails.far_by_radius``). The far field here is
+the EXACT signed distance sampled on a spherical shell grid around each mesh and
+interpolated, and the link field blends into it where the distance exceeds a few
+centimetres:
+
+* nodes: directions on a cube map (6 faces of G x G nodes, face coordinates u, v in
+  [-1, 1], the direction normalise(+-e_a + u e_b + v e_c)) times R radii
+  r_k = R0 + exp(t_k), t uniform in [log(R_IN - R0), log(r_max - R0)], r_max = 1 + REACH/s
+  (the spacing grows with the radius, as the distances do); per node the exact distance / s
+  and the exact gradient (the unit vector from the closest surface point);
+* evaluation: trilinear in (u, v, t) on the point's face (face-edge nodes are shared by the
+  adjacent faces, so the interpolant is continuous across the seams); beyond r_max the value
+  at r_max n plus (|x| - r_max) (the radial extension from a far sphere, whose relative error
+  decays as 1/|x|); the gradient is the interpolated exact gradient;
+* blending (:func:`blend`), for |x| > R_IN: f = (1 - b) f_B + b f_far with
+  b = S((f_far - D0) / D1) S((|x| - R_IN) / W_IN), S the smoothstep 3 s^2 - 2 s^3 on [0, 1]
+  (f_B: the Bernstein field, extended outside the ball): the fit within D0 = 1.5 cm of the
+  surface, the exact table beyond D0 + D1 = 3 cm (the issue's far bands), C^1 between; the
+  gradient is (1 - b) g_B + b g_far + (f_far - f_B) grad b.
+
+Interpolation error: the exact SDF is smooth away from the medial axis with curvature
+<= 1/d, so the relative error of the trilinear interpolant is ~ (h/d)^2/8 with h the node
+spacing at distance d (it overestimates where the field is convex, i.e. mostly).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import trimesh
+
+from .errors import RdfInputError
+from .fast import PairEvaluator
+from .link import SdfBatch
+from .meshes import MeshSdf
+from .model import Normalisation
+
+if TYPE_CHECKING:
+    from .robot import RobotRdf
+
+__all__ = ["D0", "D1", "R_IN", "FarField", "FarFieldPairs", "blend", "build_far_field",
+           "load_or_build"]
+
+R_IN = 0.08  # the tables start at this normalised radius (the blend fades in over W_IN)
+R0 = 0.05  # radial coordinate t = log(r - R0)
+W_IN = 0.03
+D0 = 0.015  # [m] the fit alone within D0 of the surface
+D1 = 0.015  # [m] blending width: the table alone beyond D0 + D1
+REACH = 0.6  # [m] the table reaches this far beyond the ball; radial extension beyond
+VERSION = 3  # of the tables' layout (part of the cache file name)
+
+
+@dataclass
+class FarField:
+    """Shell tables of one mesh (normalised units): ``values`` (6, G, G, R) f/s, ``grads``
+    (6, G, G, R, 3), ``t`` (R,) the radial nodes t_k, ``r_max``, ``scale`` s [m]."""
+
+    values: np.ndarray
+    grads: np.ndarray
+    t: np.ndarray
+    r_max: float
+    scale: float
+
+    @property
+    def grid(self) -> int:
+        return int(self.values.shape[1])
+
+    def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """f/s (K,) and gradient (K, 3) at normalised points x (K, 3) with |x| >= R_IN."""
+        r = np.linalg.norm(x, axis=1)
+        n = x / r[:, None]
+        rc = np.minimum(r, self.r_max)
+        a = np.argmax(np.abs(n), axis=1)
+        k = len(x)
+        rows = np.arange(k)
+        na = n[rows, a]
+        face = 2 * a + (na < 0)
+        b, c = (a + 1) % 3, (a + 2) % 3
+        inv = 1.0 / np.abs(na)
+        g1 = self.grid - 1
+        fu = np.clip((n[rows, b] * inv + 1.0) * 0.5 * g1, 0.0, g1)
+        fv = np.clip((n[rows, c] * inv + 1.0) * 0.5 * g1, 0.0, g1)
+        tt = np.log(np.maximum(rc - R0, 1e-12))
+        dt = self.t[1] - self.t[0]
+        ft = np.clip((tt - self.t[0]) / dt, 0.0, len(self.t) - 1.0)
+        iu = np.minimum(fu.astype(int), g1 - 1)
+        iv = np.minimum(fv.astype(int), g1 - 1)
+        it = np.minimum(ft.astype(int), len(self.t) - 2)
+        wu, wv, wt = fu - iu, fv - iv, ft - it
+        val = np.zeros(k)
+        grad = np.zeros((k, 3))
+        for du in (0, 1):
+            w1 = wu if du else 1.0 - wu
+            for dv in (0, 1):
+                w2 = w1 * (wv if dv else 1.0 - wv)
+                for dz in (0, 1):
+                    w = w2 * (wt if dz else 1.0 - wt)
+                    idx = (face, iu + du, iv + dv, it + dz)
+                    val += w * self.values[idx]
+                    grad += w[:, None] * self.grads[idx]
+        return val + (r - rc), grad
+
+
+def _directions(g: int) -> np.ndarray:
+    """(6, G, G, 3) unit directions of the cube-map nodes (face 2a + (sign < 0))."""
+    u = np.linspace(-1.0, 1.0, g)
+    uu, vv = np.meshgrid(u, u, indexing="ij")
+    out = np.empty((6, g, g, 3))
+    for a in range(3):
+        b, c = (a + 1) % 3, (a + 2) % 3
+        for s, sign in enumerate((1.0, -1.0)):
+            d = np.zeros((g, g, 3))
+            d[..., a], d[..., b], d[..., c] = sign, uu, vv
+            out[2 * a + s] = d / np.linalg.norm(d, axis=-1, keepdims=True)
+    return out
+
+
+def build_far_field(mesh: trimesh.Trimesh, norm: Normalisation, grid: int = 25,
+                    radii: int = 48, reach: float = REACH, sdf: MeshSdf | None = None
+                    ) -> FarField:
+    """The shell tables of ``mesh`` (its own frame, metres) for normalisation ``norm``:
+    6 G^2 R exact distance queries (~25 us each with libigl)."""
+    sdf = sdf or MeshSdf(mesh)
+    r_max = 1.0 + reach / norm.scale
+    t = np.linspace(np.log(R_IN - R0), np.log(r_max - R0), radii)
+    r = R0 + np.exp(t)
+    dirs = _directions(grid)
+    x = dirs[..., None, :] * r[:, None]  # (6, G, G, R, 3)
+    p = norm.center + norm.scale * x.reshape(-1, 3)
+    f, closest, _ = sdf.query(p)
+    g = (p - closest) / np.maximum(np.abs(f), 1e-12)[:, None] * np.sign(f)[:, None]
+    shape = (6, grid, grid, radii)
+    return FarField((f / norm.scale).reshape(shape), g.reshape(shape + (3,)), t, float(r_max),
+                    float(norm.scale))
+
+
+def _smooth(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Smoothstep S(s) = 3 s^2 - 2 s^3 clipped to [0, 1] and its derivative."""
+    s = np.clip(s, 0.0, 1.0)
+    return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)
+
+
+def blend(r: np.ndarray, x: np.ndarray, v_fit: np.ndarray, g_fit: np.ndarray,
+          v_far: np.ndarray, g_far: np.ndarray, scale: np.ndarray | float
+          ) -> tuple[np.ndarray, np.ndarray]:
+    """The blended value (K,) and gradient (K, 3) (see the module docstring), normalised
+    units, at normalised points x (K, 3), |x| = r (K,) >= R_IN, from the fit's and the far
+    field's values and gradients; ``scale`` s [m] (K,) or scalar."""
+    bd, dbd = _smooth((v_far * scale - D0) / D1)
+    br, dbr = _smooth((r - R_IN) / W_IN)
+    b = bd * br
+    grad_b = ((dbd * br * scale / D1)[:, None] * g_far
+              + (bd * dbr / (W_IN * r))[:, None] * x)
+    dv = v_far - v_fit
+    return v_fit + b * dv, g_fit + b[:, None] * (g_far - g_fit) + dv[:, None] * grad_b
+
+
+def load_or_build(mesh: trimesh.Trimesh, norm: Normalisation, key: str, folder: Path | None,
+                  grid: int = 25, radii: int = 48) -> FarField:
+    """The far field of a mesh, cached as ``<folder>/farfield_<key>_G<grid>_R<radii>.npz``
+    (``key``: the repaired mesh's hash; folder None: not cached)."""
+    name = f"farfield_v{VERSION}_{key[:20]}_G{grid}_R{radii}.npz"
+    path = None if folder is None else Path(folder) / name
+    if path is not None and path.exists():
+        with np.load(path) as z:
+            return FarField(z["values"].astype(float), z["grads"].astype(float), z["t"],
+                            float(z["r_max"]), float(z["scale"]))
+    ff = build_far_field(mesh, norm, grid, radii)
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(".tmp.npz")
+            np.savez(tmp, values=ff.values.astype(np.float32),
+                     grads=ff.grads.astype(np.float32), t=ff.t, r_max=ff.r_max,
+                     scale=ff.scale)
+            tmp.replace(path)
+        except OSError:
+            pass
+    return ff
+
+
+class FarFieldPairs(PairEvaluator):
+    """:class:`~.fast.PairEvaluator` whose values and gradients beyond the training ball are
+    blended into each link's :class:`FarField` (``fields``: one per link of the batch, None:
+    the plain extension). Every pair evaluation (``evaluate*``, ``values*``) goes through
+    :meth:`evaluate_x` / :meth:`values_x`, so all of them carry the far field."""
+
+    def __init__(self, batch: SdfBatch, fields: list[FarField | None], **kw) -> None:
+        super().__init__(batch, **kw)
+        if len(fields) != self.L:
+            raise ValueError(f"{len(fields)} far fields for {self.L} links")
+        self.far = list(fields)
+
+    def _outside(self, link: np.ndarray, x: np.ndarray, r2: np.ndarray | None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        if r2 is None:
+            r2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
+        out = np.flatnonzero(r2 > R_IN * R_IN)
+        return out, np.sqrt(r2[out])
+
+    def _far(self, link: np.ndarray, xo: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Far-field values (K,), gradients (K, 3) and a has-table mask (K,) at the outside
+        points xo (K, 3) of links ``link`` (K,)."""
+        v, g = np.zeros(len(xo)), np.zeros((len(xo), 3))
+        has = np.zeros(len(xo), bool)
+        for li in np.unique(link):
+            ff = self.far[int(li)]
+            if ff is None:
+                continue
+            s = link == li
+            v[s], g[s] = ff.evaluate(xo[s])
+            has[s] = True
+        return v, g, has
+
+    def evaluate_x(self, link: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        v, g = super().evaluate_x(link, x)
+        out, r = self._outside(link, x, None)
+        if len(out):
+            lo, xo = link[out], x[:, out].T
+            vf, gf, has = self._far(lo, xo)
+            s = self.scales[lo]
+            vb, gb = blend(r, xo, v[out] / s, g[:, out].T, vf, gf, s)
+            v[out] = np.where(has, vb * s, v[out])
+            g[:, out] = np.where(has[:, None], gb, g[:, out].T).T
+        return v, g
+
+    def values_x(self, link: np.ndarray, x: np.ndarray, r2: np.ndarray | None = None
+                 ) -> np.ndarray:
+        v = super().values_x(link, x, r2)
+        out, r = self._outside(link, x, r2)
+        if len(out):
+            lo, xo = link[out], x[:, out].T
+            vf, gf, has = self._far(lo, xo)
+            s = self.scales[lo]
+            vb, _ = blend(r, xo, v[out] / s, gf, vf, gf, s)
+            v[out] = np.where(has, vb * s, v[out])
+        return v
+
+
+class FarFieldMixin:
+    """The far-field methods of :class:`~.robot.RobotRdf` (``far_fields``: {mesh index:
+    FarField}; ``weights``, ``_sdfs``, ``projection``, ``tau`` of the robot)."""
+
+    def with_far_field(self, grid: int = 25, radii: int = 48,
+                       cache: str | Path | None | bool = True) -> RobotRdf:
+        """A copy whose link fields blend, beyond the training ball, into the exact far
+        field of :mod:`.farfield` (the exact mesh distance on a spherical shell grid of
+        6 grid^2 radii nodes per mesh, trilinear; built on first use, ~2 s per mesh and
+        25^3 nodes, cached as npz in ``cache``: True = <URA cache>/rdf/, a folder, or
+        False/None = not cached). Spherical extension only. Its conservative queries need
+        :meth:`calibrate_margins` first (the stored margins are for the plain field)."""
+        if self.projection != "sphere":
+            raise RdfInputError("the far field blends the spherical extension only")
+        folder: Path | None
+        if cache is True:
+            from ura.models import cache_dir
+
+            folder = cache_dir() / "rdf"
+        else:
+            folder = Path(cache) if cache else None
+        far = {i: load_or_build(m.mesh, m.model.normalisation, m.repaired_hash, folder,
+                                grid, radii) for i, m in enumerate(self.weights.meshes)}
+        return type(self)(self.robot_name, self.weights, self.tree, self.joint_names,
+                        self.projection, self.tau, self.cp_fields or None, self.source, None,
+                        far)
+
+    def _mesh_field(self, i: int, p_M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distance (P,) [m] and gradient (P, 3) of mesh i at mesh-frame p_M (P, 3)
+        [m]: its LinkSdf, blended into its far field where it has one."""
+        d, g = self._sdfs[i](p_M)
+        ff = self.far_fields.get(i)
+        if ff is None:
+            return d, g
+        norm = self.weights.meshes[i].model.normalisation
+        x = (p_M - norm.center) / norm.scale
+        r = np.linalg.norm(x, axis=1)
+        out = r > R_IN
+        if out.any():
+            vf, gf = ff.evaluate(x[out])
+            vb, gb = blend(r[out], x[out], d[out] / norm.scale, g[out], vf, gf, norm.scale)
+            d, g = d.copy(), g.copy()
+            d[out], g[out] = vb * norm.scale, gb
+        return d, g
+
+    def _calibrate_far(self, n: int, seed: int) -> list[dict]:
+        """Margin records (:func:`~.margins.calibrate_margin`) of the far-field evaluator,
+        per mesh, on n near-surface points drawn with seed + mesh index."""
+        from .margins import calibrate_margin
+
+        recs = []
+        for i, m in enumerate(self.weights.meshes):
+            rec = calibrate_margin(m.mesh, MeshSdf(m.mesh),
+                                   lambda p, i=i: self._mesh_field(i, p)[0], n, seed + i)
+            rec.update(projection=self.projection, tau=float(self.tau),
+                       order=int(m.model.order), far_field=True)
+            recs.append(rec)
+        return recs
