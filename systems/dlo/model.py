@@ -62,7 +62,10 @@ class CableParams:
     contact_stiffness: float = 300.0
     contact_damping: float = 0.5
     friction: float = 0.5
-    attachment_stiffness: float = 2.0e4
+    # A discrete plant holds the attachment force over its step h (zero-order hold), which
+    # acts as a negative damping k_a h / 2 on the body: keep attachment_damping > k_a h / 2
+    # (1 N s/m at h = 1 ms with these defaults; 0.2 mm sag under 0.45 N).
+    attachment_stiffness: float = 2.0e3
     attachment_damping: float = 2.0
 
     def __post_init__(self) -> None:

@@ -99,7 +99,9 @@ class CableSystem(LeafSystem):
             V = vels[int(a.body_index)]
             r = X.rotation().multiply(np.asarray(a.p_BA, float))
             p[j] = X.translation() + r
-            v[j] = V.translational() + np.cross(V.rotational(), r)
+            w = V.rotational()
+            v[j] = V.translational() + (w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2],
+                                        w[0] * r[1] - w[1] * r[0])
         return p, v
 
     def anchor_positions(self, context: Context) -> np.ndarray:

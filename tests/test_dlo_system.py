@@ -1,0 +1,112 @@
+"""CableSystem under Drake's integrators, and held by a plant body (the gripper feels it)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.tree import PrismaticJoint, SpatialInertia, UnitInertia
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, VectorLogSink
+
+from ura.systems.dlo.model import CableParams, straight_cable
+from ura.systems.dlo.stability import explicit_step_bound
+from ura.systems.dlo.system import Attachment, CableSystem
+
+SOFT = CableParams(youngs_modulus=12.6e6, n=6, damping=2e-3)  # Table 3.1 row 1, 6 masses
+
+
+def _falling_cable(integrator: str, dt: float, horizon: float = 0.3) -> np.ndarray:
+    """A cable anchored at one end, released horizontal; logs the energy (T, 5)."""
+    x0 = straight_cable(SOFT, [0, 0, 1], [1, 0, 0])
+    builder = DiagramBuilder()
+    cable = builder.AddSystem(CableSystem(SOFT, x0, [Attachment(0, None, tuple(x0[0]))]))
+    log = builder.AddSystem(VectorLogSink(5, 0.005))
+    builder.Connect(cable.GetOutputPort("energy"), log.get_input_port())
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    ctx = sim.get_mutable_context()
+    # Drake's names (pydrake binds them through ResetIntegratorFromFlags)
+    scheme = {"rk3": "runge_kutta3", "rk5": "runge_kutta5", "radau": "radau3"}.get(
+        integrator, integrator)
+    integ = ResetIntegratorFromFlags(sim, scheme, dt)
+    if integrator in ("implicit_euler", "radau"):
+        integ.set_fixed_step_mode(True)
+    elif integrator in ("rk3", "rk5"):
+        integ.set_target_accuracy(1e-5)
+    del ctx
+    sim.AdvanceTo(horizon)
+    return log.FindLog(sim.get_context()).data().T
+
+
+@pytest.mark.parametrize("integrator,dt", [
+    ("semi_explicit_euler", 2e-4), ("rk3", 1e-2), ("rk5", 1e-2),
+    ("implicit_euler", 2e-3), ("radau", 2e-3)])
+def test_energy_never_grows_without_input(integrator: str, dt: float) -> None:
+    """Fixed anchor, no input: kinetic + elastic + gravity never exceeds its initial value
+    (tolerance 0.2 % of M g L: the explicit step's O(dt^2) energy oscillation), and it falls
+    (the cable swings down); the error-controlled schemes also conserve total = mech + dissipated
+    within 1 %."""
+    e = _falling_cable(integrator, dt)
+    mech = e[:, 0] + e[:, 1] + e[:, 2]
+    scale = SOFT.total_mass * SOFT.gravity * SOFT.length
+    assert np.all(np.isfinite(e))
+    assert mech.max() - mech[0] < 2e-3 * scale, (mech.max() - mech[0]) / scale
+    assert e[-1, 2] < e[0, 2] - 0.2 * scale  # it fell
+    assert e[:, 3].min() >= 0 and np.all(np.diff(e[:, 3]) >= -1e-12)
+    if integrator in ("rk3", "rk5", "semi_explicit_euler"):
+        assert np.ptp(e[:, 4]) < 1e-2 * scale, np.ptp(e[:, 4]) / scale
+
+
+def test_drake_semi_explicit_euler_blows_up_above_the_bound() -> None:
+    """Drake's SemiExplicitEulerIntegrator at 1.3x the computed bound diverges (the bound is
+    the scheme's, not just our kernel's)."""
+    x0 = straight_cable(SOFT, [0, 0, 1], [1, 0, 0])
+    bound = explicit_step_bound(SOFT, x0, np.array([0]))
+    e = _falling_cable("semi_explicit_euler", 1.3 * bound, horizon=0.1)
+    mech = e[:, 0] + e[:, 1] + e[:, 2]
+    assert not np.all(np.isfinite(mech)) or mech.max() > mech[0] + 10.0 * abs(mech[0])
+
+
+def test_hanging_cable_pulls_the_gripper_with_its_weight() -> None:
+    """A plant body on a vertical prismatic joint holds the cable's top end through the
+    spatial-force port; its actuator pushes up with (body + cable) weight. Settled, the
+    reaction force at the attachment equals the cable's weight (1 %) and the body stays put
+    (it feels the cable: without the cable force it would accelerate upward at M_c g / M_b)."""
+    p = CableParams(youngs_modulus=2e6, n=8, damping=0.2)  # k_d / m = 31 1/s: settles fast
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=1e-3)
+    body = plant.AddRigidBody("gripper", SpatialInertia.MakeFromCentralInertia(
+        0.5, np.zeros(3), UnitInertia.SolidBox(0.05, 0.05, 0.05) * 0.5))
+    joint = plant.AddJoint(PrismaticJoint("lift", plant.world_frame(), body.body_frame(),
+                                          [0, 0, 1]))
+    plant.AddJointActuator("lift", joint)
+    plant.Finalize()
+    x0 = straight_cable(p, [0, 0, 0], [0, 0, -1])
+    cable = builder.AddSystem(CableSystem(p, x0, [Attachment(0, int(body.index()))]))
+    builder.Connect(plant.get_body_poses_output_port(), cable.GetInputPort("body_poses"))
+    builder.Connect(plant.get_body_spatial_velocities_output_port(),
+                    cable.GetInputPort("body_spatial_velocities"))
+    builder.Connect(cable.GetOutputPort("spatial_forces"),
+                    plant.get_applied_spatial_force_input_port())
+    weight = p.total_mass * p.gravity
+    push = builder.AddSystem(ConstantVectorSource([0.5 * p.gravity + weight]))
+    builder.Connect(push.get_output_port(), plant.get_actuation_input_port())
+    diagram = builder.Build()
+    sim = Simulator(diagram)
+    # fixed 0.4 ms semi-explicit Euler: below the cable + attachment bound (~1 ms)
+    ResetIntegratorFromFlags(sim, "semi_explicit_euler", 4e-4)
+    sim.AdvanceTo(1.0)
+    ctx = sim.get_context()
+    forces = cable.GetOutputPort("spatial_forces").Eval(cable.GetMyContextFromRoot(ctx))
+    fz = forces[0].F_Bq_W.translational()[2]
+    assert fz == pytest.approx(-weight, rel=0.01), (fz, weight)
+    z = plant.GetPositions(plant.GetMyContextFromRoot(ctx))[0]
+    vz = plant.GetVelocities(plant.GetMyContextFromRoot(ctx))[0]
+    # unbalanced by the cable's weight it would rise 0.5 a t^2 = 0.5 (weight / 0.5) 1 s^2
+    # (0.45 m); it moves ~1 cm while the cable's tension builds up, then rests
+    assert abs(z) < 0.05 * 0.5 * weight / 0.5 * 1.0, z
+    assert abs(vz) < 0.01, vz
+    pts = cable.GetOutputPort("points").Eval(cable.GetMyContextFromRoot(ctx)).reshape(-1, 3)
+    assert pts[-1, 2] < z - 0.95 * p.length  # it hangs below the gripper
