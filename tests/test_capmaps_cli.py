@@ -154,3 +154,36 @@ def test_base_placement_prints_the_best_bases(built, capsys) -> None:
     assert main(["capmap", "base-placement", "--db", built, "--robot", "ur5", "--grid", "0",
                  "0", "0", "0", "0", "0", "0.1"]) == 2
     assert "at least one --task" in capsys.readouterr().err
+
+
+def test_the_panda_builds_queries_and_places(tmp_path, capsys) -> None:
+    db = str(tmp_path / "panda.sqlite")
+    spec = MapSpec("panda", 5, 8, 1, q7_samples=2)
+    assert main(["capmap", "build", "--robot", "panda", "--resolution", "5", "--directions",
+                 "8", "--rolls", "1", "--q7-samples", "2", "--no-progress", "--db", db]) == 0
+    capsys.readouterr()
+    ref = evaluate_voxels(spec, np.arange(spec.n_voxels))
+    vid = int(np.argmax(ref.D))
+    x, y, z = voxel_center_of(spec, np.array([vid]))[0]
+    assert main(["capmap", "query", "--db", db, "--robot", "panda", "--position", str(x),
+                 str(y), str(z), "--json"]) == 0
+    out = _json(capsys)
+    assert out["voxel_id"] == vid and ref.D[vid] > 0
+    assert out["D_k"] == pytest.approx(ref.D[vid], abs=1e-12)
+    # a task pose = a reachable sample of that voxel, seen from a base at x = 0.5 m (a grid
+    # point): the best base reaches it
+    from ura.systems.capmaps.poses import pose_rotations
+
+    task = np.eye(4)
+    task[:3, :3] = pose_rotations(spec)[np.flatnonzero(ref.reachable[vid])[0]]
+    task[:3, 3] = [x + 0.5, y, z]
+    (tmp_path / "task.json").write_text(json.dumps([task.tolist()]))
+    assert main(["capmap", "base-placement", "--db", db, "--robot", "panda", "--tasks",
+                 str(tmp_path / "task.json"), "--grid", "0", "0", "0", "1", "0", "0", "0.25",
+                 "--json"]) == 0
+    best = _json(capsys)["best"][0]
+    assert best["reach_fraction"] == 1.0 and best["mean_manipulability"] > 0
+    # the UR5's database refuses a Panda build of another discretisation
+    assert main(["capmap", "build", "--robot", "ur5", "--resolution", "5", "--directions",
+                 "8", "--rolls", "1", "--no-progress", "--db", db]) == 2
+    assert "built for another map" in capsys.readouterr().err
