@@ -76,7 +76,9 @@ def _evaluate(spec, stride: int, **opts) -> dict[str, Any]:
     from ura.systems.capmaps.evaluate import evaluate_voxels
 
     ids = _sample(spec, stride)
-    evaluate_voxels(spec, ids[:1], **opts)  # compile, load the RDF, build the pair map
+    evaluate_voxels(spec, ids[:1], **opts)  # compile the kernels
+    if opts.get("collision") is not None:  # load the RDF, build the pair map, compile
+        opts["collision"].collision_free(np.zeros((1, spec.kinematics.n)), spec.robot)
     seconds, sols, reach = 0.0, 0, 0
     for lo in range(0, len(ids), VOXEL_BATCH):
         t0 = time.perf_counter()

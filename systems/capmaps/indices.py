@@ -184,10 +184,20 @@ class CollisionEnv:
         flat, off = self._flat(pts)
         out = np.zeros((len(qs), len(pairs)), dtype=bool)
         none = np.zeros(len(qs), dtype=bool)
+        from ._kernels_coll import env_grid
+
+        empty = env_grid(np.zeros((0, 3)))
         for k, (a, b) in enumerate(pairs):
-            out[:, k] = self._hits(rdf, XL, XM, a, np.array([b]), flat, off, np.zeros((0, 3)),
-                                   none)
+            out[:, k] = self._hits(rdf, XL, XM, a, np.array([b]), flat, off, empty, none)
         return out
+
+    def _env_grid(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        cache = self.__dict__.setdefault("_cache", {})
+        if "grid" not in cache:
+            from ._kernels_coll import env_grid
+
+            cache["grid"] = env_grid(self.points)
+        return cache["grid"]
 
     @staticmethod
     def _poses(rdf, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -203,13 +213,15 @@ class CollisionEnv:
               ) -> np.ndarray:
         """(C,) bool: a partner's surface point or an environment point has f_a < epsilon.
 
+        ``env``: (sorted points, grid, cells) of :func:`._kernels_coll.env_grid`.
         Configurations with ``skip`` True are not evaluated (reported False).
         """
         from ._kernels_coll import cull_link
 
+        pts_env, grid, cells = env
         cfg, p_m = cull_link(XL, XM, a, partners.astype(np.int64), rdf.sphere_center_L,
-                             rdf.sphere_radius, _mesh_boxes(rdf), flat, off, env,
-                             float(self.epsilon), skip)
+                             rdf.sphere_radius, _mesh_boxes(rdf), flat, off, pts_env, grid,
+                             cells, float(self.epsilon), skip)
         hit = np.zeros(len(XL), dtype=bool)
         if len(cfg):
             d, _ = rdf.link_fields(np.full(len(cfg), a), p_m)
@@ -229,7 +241,7 @@ class CollisionEnv:
         s = self._setup(robot)
         rdf, pairs, pts = s["rdf"], s["pairs"], s["link_points"]
         flat, off = self._flat(pts)
-        env = np.ascontiguousarray(self.points)
+        env = self._env_grid()
         L = len(rdf.link_names)
         partners = [np.array([b for (a2, b) in pairs if a2 == a], dtype=np.int64)
                     for a in range(L)]
@@ -237,7 +249,7 @@ class CollisionEnv:
             XL, XM = self._poses(rdf, q[lo: lo + _BATCH])
             hit = np.zeros(len(XL), dtype=bool)
             for a in range(L):
-                if len(partners[a]) or len(env):
+                if len(partners[a]) or len(self.points):
                     hit |= self._hits(rdf, XL, XM, a, partners[a], flat, off, env, hit)
             free[lo: lo + _BATCH] = ~hit
         return free
