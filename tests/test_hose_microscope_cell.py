@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, DiagramBuilder, LeafSystem
-from pydrake.systems.primitives import ConstantVectorSource
+from pydrake.systems.primitives import PassThrough
 
 from ura.systems.hose import workflow
 from ura.systems.hose.microscope_cell import (
@@ -42,23 +42,29 @@ class StepArm(LeafSystem):
         xd.get_mutable_vector(self._x).SetFromVector(self._u.Eval(context))
 
 
-def _run(kind, t_end=12.0, request_at=0.0):
+def _rig(kind):
     X = microscope_frame(P_FOCUS)
     off = np.array([COLUMN, 4e-4, -5e-4])  # tip 0.4 / -0.5 mm off in the grasp
     tcp0 = P_FOCUS - off - np.array([0.027, 0.0, 0.0])  # 27 mm short of (beyond) the focus
     b = DiagramBuilder()
     arm = b.AddSystem(StepArm(tcp0, off))
     cam = add_microscope_station(b, arm.GetOutputPort("tip"), kind, X)
-    req = b.AddSystem(ConstantVectorSource([1.0]))
+    req = b.AddSystem(PassThrough(1))
     loop = add_inspection_loop(b, cam.color_image_output_port(), arm.GetOutputPort("tcp_state"),
                                req.get_output_port(), X.rotation())
+    b.ExportInput(req.get_input_port(), "inspect_request")
     b.Connect(loop.inspect_tcp_output_port(), arm.GetInputPort("tcp_desired"))
     b.ExportOutput(loop.inspect_status_output_port(), "inspect_status")
     b.ExportOutput(arm.GetOutputPort("tip"), "tip")
     d = b.Build()
     sim = Simulator(d)
+    d.GetInputPort("inspect_request").FixValue(sim.get_mutable_context(), [1.0])
+    return d, sim
+
+
+def _until_done(d, sim, t_end):
     seen = []
-    t = 0.0
+    t = sim.get_context().get_time()
     while t < t_end:
         t += 0.5
         sim.AdvanceTo(t)
@@ -68,6 +74,11 @@ def _run(kind, t_end=12.0, request_at=0.0):
             break
     tip = d.GetOutputPort("tip").Eval(sim.get_context())
     return np.asarray(st), seen, tip
+
+
+def _run(kind, t_end=12.0):
+    d, sim = _rig(kind)
+    return _until_done(d, sim, t_end)
 
 
 def test_codes_are_the_workflows():
@@ -104,3 +115,22 @@ def test_single_lumen_ok(kind):
     assert st[0] == INSPECT_OK and st[3] >= 400.0
     # the single lumen is concentric: its centroid is the centre, so tighter than the double
     assert np.hypot(tip[1] - P_FOCUS[1], tip[2] - P_FOCUS[2]) < 0.15e-3
+
+
+def test_request_drop_resets_for_the_next_inspection():
+    d, sim = _rig("single")
+    st, _, tip1 = _until_done(d, sim, 12.0)
+    assert st[0] == INSPECT_OK
+    d.GetInputPort("inspect_request").FixValue(sim.get_mutable_context(), [0.0])
+    sim.AdvanceTo(sim.get_context().get_time() + 1.0)
+    st = d.GetOutputPort("inspect_status").Eval(sim.get_context())
+    assert st[0] == INSPECT_IDLE
+    # the arm holds where it was (inspect_tcp follows the TCP while idle)
+    np.testing.assert_allclose(d.GetOutputPort("tip").Eval(sim.get_context()), tip1, atol=1e-9)
+    d.GetInputPort("inspect_request").FixValue(sim.get_mutable_context(), [1.0])
+    st, seen, tip2 = _until_done(d, sim, sim.get_context().get_time() + 12.0)
+    assert st[0] == INSPECT_OK and INSPECT_RUNNING in seen
+    # in focus already, but the single lumen's F (~405-420 in focus, read noise from frame to
+    # frame) may dip below T_f once: then a 10 mm probe and back, reversed and halved
+    assert st[2] <= 3
+    assert np.hypot(*(tip2 - tip1)[1:]) < 0.2e-3 and abs(tip2[0] - P_FOCUS[0]) < 6e-3

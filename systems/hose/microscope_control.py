@@ -12,10 +12,11 @@ optical axis, away from the camera):
 * ``metric`` (1,): D_c [px] (centring) or the last F_c (autofocus);
 * ``iterations`` (1,): robot moves made since the start.
 
-Input ``enable`` (1,) (unconnected: enabled): > 0.5 runs the algorithm; <= 0.5 freezes it
-(status and ``p_C`` held, ``dp_C`` = 0). A rising edge (disabled -> enabled) restarts it from
-``p_C`` = 0, as does the first enabled tick: the caller has absorbed any earlier correction into
-the arm's pose by then. State: abstract (a dataclass, copied on update).
+Input ``enable`` (1,) (unconnected: enabled): > 0.5 runs the algorithm; -0.5 .. 0.5 freezes
+it (status and ``p_C`` held, ``dp_C`` = 0: the other loop runs on top of this correction);
+< -0.5 resets it (IDLE, ``p_C`` = 0: the next hose). A rising edge (not enabled -> enabled)
+restarts it from ``p_C`` = 0, as does the first enabled tick: the caller has absorbed any
+earlier correction into the arm's pose by then. State: abstract (a dataclass, copied on update).
 
 Algorithm 1 (:class:`MicroscopeCentring`): mask (Eq. 1.11), centroid (Eq. 1.12-1.13),
 D_c = |Delta| (Eq. 1.14); D_c <= epsilon -> CONVERGED; else dp_C = -k_p Delta (Eq. 1.15); FAILED
@@ -135,6 +136,9 @@ class _VisionLoop(LeafSystem):
     def _update(self, context: Context, state: State) -> None:
         s = copy.deepcopy(self.loop_state(context))
         s.dp_C = np.zeros(3)
+        if self._en.HasValue(context) and float(self._en.Eval(context)[0]) < -0.5:
+            state.get_mutable_abstract_state(0).set_value(self._reset())
+            return
         enabled = self._enabled(context)
         if enabled and (s.status == IDLE or not s.enabled):
             s = self._reset()

@@ -105,7 +105,8 @@ class CutInspectSequencer(LeafSystem):
     inspection, <= 0.5 resets to idle for the next hose; unconnected: start at once),
     ``centring_iterations``, ``focus_iterations``, ``focus_metric`` (1,) (the loops' outputs, for
     ``inspect_status``; unconnected: 0, 0, NaN).
-    Outputs: ``enable_centring``, ``enable_focus`` (1,); ``status`` (1,) (IDLE / ITERATING /
+    Outputs: ``enable_centring``, ``enable_focus`` (1,) (1 run, 0 hold, -1 reset while idle);
+    ``status`` (1,) (IDLE / ITERATING /
     CONVERGED = inspected clean / FAILED, the reason in the state); ``inspect_status`` (4,) =
     [the workflow's inspection state (0 idle, 1 running, 2 ok, 3 focus failed / not
     inspectable, 4 defect), centring iterations, focus iterations, F_c].
@@ -131,7 +132,11 @@ class CutInspectSequencer(LeafSystem):
         def enable(phase: int):
             def calc(c: Context, o) -> None:
                 s = self.seq_state(c)
-                o.SetFromVector([1.0 if s.phase == phase and s.status == ITERATING else 0.0])
+                if s.status == IDLE:
+                    o.SetFromVector([-1.0])  # reset the loops: no inspection under way
+                else:
+                    o.SetFromVector([1.0 if s.phase == phase and s.status == ITERATING
+                                     else 0.0])
             return calc
 
         self.DeclareVectorOutputPort("enable_centring", 1, enable(0), prerequisites_of_calc=dep)
