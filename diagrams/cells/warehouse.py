@@ -29,7 +29,13 @@ from pydrake.geometry import Meshcat
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.framework import DiagramBuilder
 
-from ura.systems.cells.clips import ClipGeometry, PlacementError, force_limit, snap_depth
+from ura.systems.cells.clips import (
+    ClipGeometry,
+    PlacementError,
+    force_limit,
+    peak_force,
+    snap_depth,
+)
 from ura.systems.cells.eplan import EplanFormatError, EplanImport, load_eplan_csv, sample_csv_path
 from ura.systems.cells.gripper_2fg7 import Gripper2FG7
 from ura.systems.cells.warehouse import (
@@ -134,8 +140,9 @@ def _build(scenario: Scenario, mode: str, meshcat: Meshcat | None, hardware: boo
     world = builder.AddNamedSystem("world", WarehouseWorld(
         plan, diameters, mode, geometry=geometry, clip=clip, error=error, seed=spec.seed,
         period=period))
+    snap_force = 2.0 * peak_force(clip, min(diameters), error=error)
     seq = builder.AddNamedSystem("sequencer", WarehouseSequencer(
-        ops, robot.q0, limit, max_attempts=spec.max_attempts, period=period,
+        ops, robot.q0, limit, snap_force, max_attempts=spec.max_attempts, period=period,
         timing=SequencerTiming(spec.move_time, spec.short_time, spec.insert_time)))
     measured = station.GetOutputPort(f"{spec.robot}.position_measured")
     builder.Connect(measured, tcp.get_input_port())
@@ -206,14 +213,17 @@ def warehouse_metrics(app: AppDiagram, data: Logs) -> dict[str, Any]:
         return out
     out["completed"] = bool(progress[7] > 0.5)
     if ex["mode"] == FILL:
-        force = data.get("force")
+        peaks = _insertion_peaks(data)
         out.update({
             "cables_placed": int(progress[3]), "insertions_failed": int(progress[6]),
             "insertions_retried": int(progress[5]), "cables_rejected": int(progress[4]),
             "cables_in_warehouse": int(world[2]), "cables_not_retained": int(world[3]),
+            "cables_dropped": int(world[4]),
             "force_limit_N": ex["force_limit_N"],
-            "max_insertion_force_N": float(force.max()) if force is not None and force.size
-            else 0.0,
+            # per insertion: the peak before the snap, both clips (the wrist's reading)
+            "max_insertion_force_N": max(peaks, default=0.0),
+            # the same per clip, averaged over the cables (Table 1.4's quantity)
+            "mean_insertion_force_per_clip_N": float(np.mean(peaks)) / 2.0 if peaks else 0.0,
         })
     else:
         plan: FillPlan = ex["plan"]
@@ -225,6 +235,19 @@ def warehouse_metrics(app: AppDiagram, data: Logs) -> dict[str, Any]:
             "unload_order_matches_wiring_order": delivered == wiring,
         })
     return out
+
+
+def _insertion_peaks(data: Logs) -> list[float]:
+    """Each operation's last insertion peak [N] (the sequencer's pre-snap peak, both clips)."""
+    progress = data.get("progress")
+    if progress is None or progress.shape[0] == 0:
+        return []
+    peaks = []
+    for op in np.unique(progress[:, 0]):
+        rows = progress[progress[:, 0] == op]
+        if rows[:, 8].max() > 0:
+            peaks.append(float(rows[-1, 8]) if rows[-1, 8] > 0 else float(rows[:, 8].max()))
+    return peaks
 
 
 def _show_slots(meshcat: Meshcat, plan: FillPlan, geometry: CellGeometry) -> None:

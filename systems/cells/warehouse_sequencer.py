@@ -11,8 +11,10 @@ the ``position_command``.
 
 Insertion check: while the cable goes down into the clips the ``insertion_force`` input (the
 wrist F/T) is compared with the clip's limit (the force at which its tabs reach the yield
-strain, :func:`ura.systems.cells.clips.force_limit`). After the snap (the force falling
-below ``snap_fraction`` of its peak) a force rising again is the limit tab under the cable:
+strain, :func:`ura.systems.cells.clips.force_limit`). The insertion starts once the arm has
+settled just above the clips (every joint within ``reach_tol``). After the snap (a peak of at
+least half the clip's nominal force ``snap_force``, then the force falling below
+``snap_fraction`` of it) a force rising again is the limit tab under the cable:
 seated, the fingertips open. Before the snap, above the limit -> the insertion is
 flagged failed, the arm backs out to just above B and retries, up to ``max_attempts``; a descent
 that ends without the snap (the force falling below ``snap_fraction`` of its peak) is a
@@ -68,6 +70,8 @@ class SequencerTiming:
     grip_timeout: float = 0.6  # [s]
     release: float = 0.2  # [s] minimum dwell after the fingertips open
     settle: float = 0.3  # [s] after the insertion stroke, the longest wait for the snap
+    reach_timeout: float = 1.0  # [s] the longest wait for the arm to settle above the clips
+    reach_tol: float = 2e-3  # [rad] settled: every joint within this of its target
 
 
 @dataclass(frozen=True)
@@ -100,7 +104,8 @@ def poly5(tau: float) -> float:
 class WarehouseSequencer(LeafSystem):
     """Cable-by-cable pick, place / insert, release (module docstring)."""
 
-    def __init__(self, operations: list[Operation], q0: np.ndarray, force_limit: float, *,
+    def __init__(self, operations: list[Operation], q0: np.ndarray, force_limit: float,
+                 snap_force: float, *,
                  timing: SequencerTiming | None = None, gripper: Gripper2FG7Params | None = None,
                  grip_force: float = 40.0, max_attempts: int = 3, snap_fraction: float = 0.3,
                  period: float = 0.005) -> None:
@@ -111,6 +116,7 @@ class WarehouseSequencer(LeafSystem):
         self.timing = timing or SequencerTiming()
         self.gripper = gripper or Gripper2FG7Params()
         self.force_limit, self.grip_force = float(force_limit), float(grip_force)
+        self.snap_force = float(snap_force)
         self.max_attempts, self.snap_fraction = max_attempts, snap_fraction
         self.q0 = np.asarray(q0, dtype=float)
         n = self.q0.size
@@ -208,7 +214,10 @@ class WarehouseSequencer(LeafSystem):
         if name == "b_down" and op.insert:
             force = float(self._force.Eval(context)[0])
             peak = max(st.peak, force)
-            snapped = st.snapped or (peak > 1.0 and force < self.snap_fraction * peak)
+            # a snap: a peak of at least half the clip's nominal insertion force, then a drop
+            # (a lower peak and a drop is the arm bouncing off the guides, not a snap)
+            snapped = st.snapped or (peak > 0.5 * self.snap_force
+                                     and force < self.snap_fraction * peak)
             if st.snapped and force > self.snap_fraction * st.peak:
                 return self._go(st, "release", t)  # past the snap, on the limit tab: seated
             st = replace(st, peak=peak, snapped=snapped)
@@ -216,6 +225,10 @@ class WarehouseSequencer(LeafSystem):
                 return self._go(st, "back_out", t, flagged=st.flagged + 1)
         if elapsed < self._duration(st.phase):
             return st
+        if name == "b_pre" and elapsed < self._duration(st.phase) + self.timing.reach_timeout:
+            error = np.abs(np.asarray(self._q.Eval(context)) - op.b_pre).max()
+            if error > self.timing.reach_tol:
+                return st  # let the arm settle above the clips before the insertion
         if name == "b_down":
             if op.insert and not st.snapped:
                 if elapsed < self._duration(st.phase) + self.timing.settle:
