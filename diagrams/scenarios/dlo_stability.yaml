@@ -7,6 +7,12 @@ description: >
 # Each row runs for `duration` (row 5: 1e7 explicit steps of 1e-7 s per simulated second).
 duration: 1.0
 log_period: 0.005
+# The study builds its own cable diagram (no plant); a scenario names at least one model:
+# the rigid registry segment of the same cable (Table 1.3 cable_r2), unused by the study.
+models:
+  - model: cable_r2
+    X_PB:
+      translation: [0.0, 0.0, 1.0]
 app: !DloStability
   # The thesis gives E, n and dt only: the cable is Table 1.3's cable_r2 (radius 2 mm,
   # 0.7-1.1 m long -> 0.9 m, Cu core + PVC jacket 4.1e3 kg/m^3), k_d a light air-like
