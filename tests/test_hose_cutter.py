@@ -278,3 +278,13 @@ def test_emulator_command_line_in_another_process():
             proc.kill()
     summary = json.loads(out.strip().splitlines()[-1])
     assert summary["cuts"] == 1 and summary["homed"] and summary["fault"] == 0
+
+
+def test_make_cutter_backend(emu):
+    from ura.systems.hose.cutter import make_cutter_backend
+
+    assert isinstance(make_cutter_backend(None, stall_at=0.005), SimCutterBackend)
+    be = make_cutter_backend(emu.port, timeout=0.2)
+    assert isinstance(be, SerialCutterBackend)
+    with pytest.raises(ValueError, match="serial port"):
+        make_cutter_backend(emu.port, stall_at=0.005)

@@ -139,3 +139,15 @@ def test_autofocus_fails_when_the_image_never_sharpens(tmp_path):
     st = foc.loop_state(foc.GetMyContextFromRoot(sim.get_context()))
     assert st.status == FAILED and "focus not reached" in st.reason
     assert math.isfinite(st.metric) and st.metric < T_F
+
+
+def test_camera_source_picks_the_kind(tmp_path):
+    from ura.systems.hose.microscope import camera_source
+
+    _frames(tmp_path, n_sharp=1)
+    assert isinstance(camera_source(tmp_path), ImageFolderSource)
+    cap = camera_source(str(tmp_path / "frame_%03d.png"), period=0.1, width=320, height=240)
+    assert isinstance(cap, VideoCaptureSource)
+    cap.close()
+    with pytest.raises(ValueError, match="cannot be opened"):
+        camera_source(str(tmp_path / "none_%03d.png"))

@@ -155,6 +155,17 @@ class SerialCutterBackend:
             self.host = None
 
 
+def make_cutter_backend(port: str | None = None, params: CutterParams | None = None,
+                        timeout: float = 0.3, retries: int = 2, **sim: Any) -> CutterBackend:
+    """The backend a scenario names: None -> :class:`SimCutterBackend` (``sim`` keywords:
+    start, stall_at, endstop_ok); a serial device / emulator pty path -> SerialCutterBackend."""
+    if port is None:
+        return SimCutterBackend(params, **sim)
+    if sim:
+        raise ValueError(f"simulated-cutter options {sorted(sim)} given with a serial port")
+    return SerialCutterBackend(port, timeout, retries, params)
+
+
 @dataclass
 class _CutterState:
     backend: Any
@@ -301,4 +312,4 @@ class CutterSystem(LeafSystem):
 
 
 __all__ = ["CUTTER_FAULT_NAMES", "CutterBackend", "CutterReading", "CutterSystem",
-           "SerialCutterBackend", "SimCutterBackend"]
+           "SerialCutterBackend", "SimCutterBackend", "make_cutter_backend"]

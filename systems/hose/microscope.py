@@ -287,3 +287,15 @@ class VideoCaptureSource(LeafSystem):
 
     def close(self) -> None:
         self._cap.release()
+
+
+def camera_source(device: int | str | Path, period: float = 0.5, width: int = 640,
+                  height: int = 480) -> LeafSystem:
+    """The hardware camera a scenario names: an int (a /dev/video index) or a URL / file pattern
+    (``rtsp://...``, ``frames_%03d.png``) -> :class:`VideoCaptureSource`; a folder ->
+    :class:`ImageFolderSource`. Raises ValueError naming the device when it cannot be used."""
+    if isinstance(device, int) or (isinstance(device, str) and device.isdigit()):
+        return VideoCaptureSource(int(device), width, height, period)
+    if Path(device).is_dir():
+        return ImageFolderSource(device, period)
+    return VideoCaptureSource(str(device), width, height, period)
