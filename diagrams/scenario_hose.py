@@ -67,6 +67,12 @@ class HoseCellSpec:
     cut_and_inspect: bool = False
     hoses: int = 3
     inject: str = ""
+    # Cut and inspect: hose-section kinds under the microscope (ura.systems.hose
+    # .microscope_models.KINDS), one hose each; the microscope's focus point relative to the hose
+    # tip at the workflow's microscope pose [mm] (cell frame: + x = beyond the focus).
+    section_kinds: list[str] = dc.field(
+        default_factory=lambda: ["double", "single", "single_burr"])
+    focus_offset_mm: list[float] = _v(27.0, 0.6, -0.4)
     # Frames [m] (cell frame).
     collector: list[float] = _v(-0.30, 0.20, 0.05)
     support_release: list[float] = _v(-0.15, 0.25, 0.10)
@@ -151,7 +157,16 @@ class HoseQcCell(HoseCellSpec):
     BACKENDS: typing.ClassVar[tuple[str, ...]] = ("sim",)
 
 
-HOSE_APP_TYPES = (HoseSpiralSearch, HoseGoNoGo, HoseQcCell)
+@dc.dataclass
+class HoseCutAndInspect(HoseCellSpec):
+    """Application ``hose_cut_and_inspect``: cut, centre and focus under the microscope."""
+
+    NAME: typing.ClassVar[str] = "hose_cut_and_inspect"
+    BUILDER: typing.ClassVar[str] = "ura.diagrams.hose.inspect:build_cut_and_inspect_diagram"
+    BACKENDS: typing.ClassVar[tuple[str, ...]] = ("sim",)
+
+
+HOSE_APP_TYPES = (HoseSpiralSearch, HoseGoNoGo, HoseQcCell, HoseCutAndInspect)
 
 
 def layout_of(spec: HoseCellSpec, go_pin: float, nogo_pin: float) -> typing.Any:

@@ -67,9 +67,35 @@ def test_gonogo_branch_failures_end_named_and_safe(inject):
         assert p["hose_location"] == "held"  # kept in the gripper for the operator
 
 
-def test_cut_branch_faults_are_refused_by_the_app_until_wired():
+def test_device_failures_need_the_cut_branch():
     with pytest.raises(ScenarioError, match="cut_and_inspect"):
-        _qc(cut_and_inspect=True)
+        _qc(inject="cutter_fault")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("inject", ["cutter_fault", "focus_not_reached"])
+def test_device_failures_with_the_real_device_systems(inject):
+    """The cutter (CutterSystem, simulated board stalling mid-stroke) and the microscope
+    (Algorithms 1-2 on the simulated camera, an unreachable T_f) at the workflow's ports."""
+    sc = load_scenario("hose_qc_cell")
+    sc = dc.replace(sc, duration=45.0, app=dc.replace(
+        sc.app, hoses=1, gonogo=False, cut_and_inspect=True, inject=inject))
+    m = run_scenario(sc, progress=False)["metrics"]
+    assert m["hung"] == 0 and m["outcomes"] == {inject: 1} and m["safe"]
+
+
+@pytest.mark.slow
+def test_hose_cut_and_inspect_app():
+    m = run_scenario(load_scenario("hose_cut_and_inspect"), progress=False)["metrics"]
+    for key in ("centring_iterations", "focus_iterations", "final_focus_metric",
+                "burr_case_detected"):
+        assert key in m
+    assert m["burr_case_detected"] is True
+    for kind in ("double", "single"):
+        p = m["per_kind"][kind]
+        assert p["outcome"] == "accepted"
+        assert p["final_focus_metric"] >= 400.0  # T_f reached (Algorithm 2's stop)
+        assert p["centring_iterations"] >= 1 and p["focus_iterations"] >= 1
 
 
 def _cut_run(cutter_state, inspect_state, t=16.0):

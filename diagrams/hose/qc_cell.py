@@ -13,11 +13,10 @@ moved beyond the searched radius + D / 2; the searched radius must stay below th
 half-size less that shift, or points fall beside the block into free air, where an insertion
 reaches s_st without contact: a false FOUND that the search cannot tell from the bore),
 ``gonogo_ambiguous`` (the hose leaves the fingers 10 mm past the Go pin's tip: the indicator
-has no contact), ``pick_failed`` (the collector is empty). The
-cut-and-inspect branch (``cut_and_inspect``) needs the cutter and microscope systems of
-``ura.systems.hose`` wired to the workflow's device ports, which this builder does not do yet:
-it refuses such a scenario (the failure paths of that branch are tested at the workflow's
-ports, tests/test_hose_workflow.py).
+has no contact), ``pick_failed`` (the collector is empty), and with ``cut_and_inspect`` (the
+devices of ``ura.systems.hose`` at the workflow's ports, ``inspect.add_cut_and_inspect``, the
+first of ``section_kinds`` under the microscope) ``cutter_fault`` (the blade stalls 4 mm into
+its stroke) and ``focus_not_reached`` (a focus threshold T_f the images cannot reach).
 
 Metrics: per hose the outcome (``workflow.OUTCOME_NAMES``), the final phase, the Go / No-Go
 decisions, the spiral attempts, the hose's final place; counts per outcome; ``hung`` = hoses
@@ -64,12 +63,16 @@ from .common import (
 from .search import placement_errors
 
 
-def workflow_params(spec: Any) -> WorkflowParams:
-    """WorkflowParams of the settings."""
+def workflow_params(spec: Any, gonogo: bool | None = None,
+                    cut_and_inspect: bool | None = None) -> WorkflowParams:
+    """WorkflowParams of the settings (branches overridable)."""
     probe = probe_of(spec)
     sp = SpiralParams(0.010, spec.s_st_mm * 1e-3, spec.standoff_mm * 1e-3,
                       spec.search_radius_mm * 1e-3, probe)
-    return WorkflowParams(gonogo=spec.gonogo, cut_and_inspect=spec.cut_and_inspect,
+    return WorkflowParams(gonogo=spec.gonogo if gonogo is None else gonogo,
+                          cut_and_inspect=(spec.cut_and_inspect if cut_and_inspect is None
+                                           else cut_and_inspect),
+                          device_timeout=60.0,
                           spiral_D10=sp, spiral_cutter=sp,
                           test=GoNoGoParams(spec.s_t_mm * 1e-3, probe),
                           column_length=grasp_of(spec).column_length, period=probe.period)
@@ -91,12 +94,9 @@ def build_qc_cell_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     from ..scenario_hose import layout_of
 
     spec = spec_of(scenario)
-    if spec.cut_and_inspect:
-        raise ScenarioError("hose_qc_cell: app.cut_and_inspect: the cutter / microscope "
-                            "devices are not wired to the workflow yet; set it to false")
-    if spec.inject in ("cutter_fault", "focus_not_reached"):
+    if spec.inject in ("cutter_fault", "focus_not_reached") and not spec.cut_and_inspect:
         raise ScenarioError(f"hose_qc_cell: app.inject {spec.inject!r} needs the "
-                            "cut-and-inspect branch (not wired yet)")
+                            "cut-and-inspect branch (app.cut_and_inspect: true)")
     nominal = layout_of(spec, *pins_of(spec))
     grasp, params = grasp_of(spec), workflow_params(spec)
     e = spec.placement_error_mm * 1e-3
@@ -122,6 +122,8 @@ def build_qc_cell_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
                              tip_offset_collector=off, **kw)
         wf = builder.AddNamedSystem(f"hose{k}.workflow", WorkflowSupervisor(nominal, params))
         wire_controller(builder, cell, wf)
+        if spec.cut_and_inspect:
+            _cut_branch(builder, f"hose{k}", cell, wf, nominal, grasp.column_length, spec)
         p = scenario.log_period
         loggers[f"status_{k}"] = add_logger(builder, wf.GetOutputPort("status"),
                                             f"status_{k}", p)
@@ -135,6 +137,22 @@ def build_qc_cell_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
                       metrics=lambda data: qc_metrics(data, hoses, spec, nominal.home),
                       plot=lambda path, data, title: plot_qc(Path(path), data, hoses, title),
                       extras={"hoses": hoses})
+
+
+def _cut_branch(builder: DiagramBuilder, name: str, cell: Any, wf: WorkflowSupervisor,
+                layout: Any, column: float, spec: Any) -> None:
+    """The devices at the workflow's cut-and-inspect ports (``inspect.add_cut_and_inspect``),
+    with the injected device failure: a cutter that stalls mid-stroke, a focus threshold the
+    images cannot reach."""
+    from ura.systems.hose.microscope_control import AutofocusParams
+
+    from .inspect import add_cut_and_inspect
+
+    stall = 0.004 if spec.inject == "cutter_fault" else None
+    af = (AutofocusParams(t_f=1.0e5, max_iterations=8) if spec.inject == "focus_not_reached"
+          else None)
+    add_cut_and_inspect(builder, name, cell, wf, layout, column, spec.section_kinds[0],
+                        np.asarray(spec.focus_offset_mm) * 1e-3, stall_at=stall, autofocus=af)
 
 
 def qc_metrics(data: dict[str, np.ndarray], hoses: list[dict[str, Any]], spec: Any,

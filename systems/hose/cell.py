@@ -140,7 +140,8 @@ class HoseCellModel(LeafSystem):
     Output ports: ``tcp_state`` (3,) [m]; ``pressure_field`` (abstract: ContactSamples in the
     pad frame, or None when nothing is held) for ``TactileSensor``; ``axial_force`` (1,) [N]
     (ground truth: the force the hose tip meets); ``hose_state`` (6,) = [location
-    (LOC_NAMES), captured block index (-1 none), tip (3,) [m], held].
+    (LOC_NAMES), captured block index (-1 none), tip (3,) [m], held]; ``tip`` (3,) [m] the
+    hose tip (held) or its resting place (e.g. for the microscope's scene).
     Discrete state (13,): tcp (3), held, location, hose grip point (3) when not held, tip
     offset in the grasp (3), captured block, previous gripper command; period ``period``.
     Fault injection (the workflow's failure paths): ``hose_present=False`` (the collector is
@@ -194,6 +195,8 @@ class HoseCellModel(LeafSystem):
             [self.force(self._x(c))]), prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("hose_state", 6, self._out_hose,
                                      prerequisites_of_calc=deps)
+        self.DeclareVectorOutputPort("tip", 3, lambda c, o: o.SetFromVector(
+            self._tip_or_rest(self._x(c))), prerequisites_of_calc=deps)
 
     # -- geometry and contact (pure functions of the state vector)
     @property
@@ -313,10 +316,12 @@ class HoseCellModel(LeafSystem):
         pts[:, 1] += u
         value.set_value(ContactSamples(pts, self._pressure, self._area))
 
+    def _tip_or_rest(self, x: np.ndarray) -> np.ndarray:
+        return self.tip(x) if x[_HELD] > 0.5 else x[_GRIP:_GRIP + 3]
+
     def _out_hose(self, context: Context, output: BasicVector) -> None:
         x = self._x(context)
-        tip = self.tip(x) if x[_HELD] > 0.5 else x[_GRIP:_GRIP + 3]
-        output.SetFromVector([x[_LOC], x[_CAPT], *tip, x[_HELD]])
+        output.SetFromVector([x[_LOC], x[_CAPT], *self._tip_or_rest(x), x[_HELD]])
 
 
 def cell_sdf(layout: CellLayout, name: str = "hose_cell") -> str:
