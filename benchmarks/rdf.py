@@ -18,7 +18,9 @@ Per Bernstein order N in {8, 12, 16} (those whose weights exist in models/rdf/):
   (``margin_mm``, :mod:`ura.systems.rdf.margins`) and, on fresh near-surface points (a seed
   the calibration never used), their coverage and the largest overestimate left
   (``conservative_max_overestimate_mm``; ``conservative_bands``: the held-out bands of
-  f - delta_l), and the issue's goals met or missed (``goals``).
+  f - delta_l), and the issue's goals met or missed (``goals``); the same with the exact
+  far field (``far_field``: ``RobotRdf.with_far_field``, its own calibrated margins, its
+  query and link_minima times paired with the plain field's).
   The held-out points and their exact distances are shared by the orders;
 * time of ``RobotRdf.query`` for one configuration and 1000 workspace points, value and
   gradient (``query_ms``), of the culled ``link_minima`` on 5000 points (~200 near the
@@ -122,15 +124,9 @@ def _accuracy(rdf, n_near: int, n_uniform: int, seed: int) -> dict[str, float]:
 
 HELDOUT_SEED = 31_000  # + link index: held-out points (never the training's or margins' seed)
 FRESH_SEED = 52_000  # + link index: fresh near-surface points of the margin check
-R_BINS = (0.0, 0.6, 0.8, 0.9, 1.0, 1.2, 2.0, np.inf)  # normalised radius |x| bins, near
-FAR_R_BINS = (0.0, 1.0, 1.5, 2.5, np.inf)  # and beyond 3 cm (|x| > 1: the extension)
 GOALS = {"near_mean_mm": 1.0, "near_p99_mm": 5.0, "near_max_mm": 8.0,
          "far_max_relative_error": 0.05, "conservative_max_overestimate_mm": 0.5,
          "max_margin_mm": 3.0}
-
-
-def _bin_name(lo: float, hi: float) -> str:
-    return f"{lo:g}-{hi:g}" if np.isfinite(hi) else f">{lo:g}"
 
 
 def _heldout(rdf, name: str, li: int, cache: dict, quick: bool) -> dict:
@@ -159,53 +155,6 @@ def _radius(rdf, name: str, p_L: np.ndarray) -> np.ndarray:
     return np.linalg.norm(norm.normalise((p_L - x_lm[:3, 3]) @ x_lm[:3, :3]), axis=1)
 
 
-def _share(mask: np.ndarray, sel: np.ndarray) -> float:
-    return float(mask[sel].mean()) if sel.any() else 0.0
-
-
-def _tails(rows: dict[str, np.ndarray], link_names: list[str]) -> dict[str, Any]:
-    """Where the largest errors sit: the top 0.1 % of |e| near the surface (0-3 cm) by link,
-    sharp feature and radius |x| against their base shares, errors by radius and feature,
-    and beyond 3 cm the relative error and its sign by radius (|x| > 1: the extension)."""
-    e, f, r, sharp, link = (rows[k] for k in ("e", "f", "r", "sharp", "link"))
-    a = np.abs(e)
-    near = (f > 0) & (f <= 0.03)
-    thr = float(np.quantile(a[near], 0.999))
-    top = near & (a >= thr)
-    out: dict[str, Any] = {"near_top_threshold_mm": thr * 1e3, "near_top_points": int(top.sum())}
-    out["near_top_link_share"] = {n: _share(link == k, top) for k, n in enumerate(link_names)}
-    out["near_top_sharp_share"] = _share(sharp, top)
-    out["near_sharp_base_share"] = _share(sharp, near)
-    out["near_by_feature"] = {
-        lab: {"points": int(s.sum()), "mean_mm": float(a[s].mean() * 1e3),
-              "p99_mm": float(np.percentile(a[s], 99) * 1e3), "max_mm": float(a[s].max() * 1e3)}
-        for lab, s in (("sharp", near & sharp), ("smooth", near & ~sharp)) if s.any()}
-    by_r, far_r = {}, {}
-    for lo, hi in zip(R_BINS[:-1], R_BINS[1:], strict=True):
-        s = near & (r > lo) & (r <= hi)
-        if s.any():
-            by_r[_bin_name(lo, hi)] = {
-                "points": int(s.sum()), "base_share": float(s.sum() / near.sum()),
-                "top_share": _share((r > lo) & (r <= hi), top),
-                "mean_mm": float(a[s].mean() * 1e3), "max_mm": float(a[s].max() * 1e3)}
-    out["near_by_radius"] = by_r
-    far = (f > 0.03) & (f <= 0.40)
-    for lo, hi in zip(FAR_R_BINS[:-1], FAR_R_BINS[1:], strict=True):
-        s = far & (r > lo) & (r <= hi)
-        if s.any():
-            rel = a[s] / f[s]
-            far_r[_bin_name(lo, hi)] = {
-                "points": int(s.sum()), "max_relative_error": float(rel.max()),
-                "p99_relative_error": float(np.percentile(rel, 99)),
-                "overestimated_fraction": float(np.mean(e[s] > 0))}
-    out["far_by_radius"] = far_r
-    worst = np.argsort(-np.where(near, a, -1.0))[:10]
-    out["near_worst"] = [{"link": link_names[int(link[k])], "error_mm": float(e[k] * 1e3),
-                          "true_mm": float(f[k] * 1e3), "radius": float(r[k]),
-                          "sharp": bool(sharp[k])} for k in worst]
-    return out
-
-
 def _conservative(rdf, fresh: dict) -> dict[str, Any]:
     """The stored margins and, on the fresh near-surface points, their coverage and the
     largest overestimate left after subtracting them."""
@@ -229,7 +178,7 @@ def _conservative(rdf, fresh: dict) -> dict[str, Any]:
 
 def _banded(rdf, cache: dict, quick: bool) -> dict[str, Any]:
     """The banded, signed error table, tails, margins and goals (see the module docstring)."""
-    from ura.systems.rdf.accuracy import band_table
+    from ura.systems.rdf.accuracy import band_table, tails_report
 
     keys = ("e", "f", "r", "sharp", "link")
     rows: dict[str, list] = {k: [] for k in keys}
@@ -255,7 +204,7 @@ def _banded(rdf, cache: dict, quick: bool) -> dict[str, Any]:
                          "max_overestimate_mm": float(max(e[near].max(), 0.0) * 1e3)}
     far = (f > 0.03) & (f <= 0.40)
     res["far_3_40cm_max_relative_error"] = float(np.max(np.abs(e[far]) / f[far]))
-    res["tails"] = _tails(cat, rdf.link_names)
+    res["tails"] = tails_report(cat, rdf.link_names)
     res.update(_conservative(rdf, fresh))
     if rdf.margins is not None:  # the held-out bands of f - delta_l (the dangerous side left)
         delta = np.array([rdf.margins[n] for n in rdf.link_names])
@@ -268,6 +217,55 @@ def _banded(rdf, cache: dict, quick: bool) -> dict[str, Any]:
             "max_margin_mm": (max(res["margin_mm"].values()) if res["margin_mm"] else None)}
     res["goals"] = {k: {"value": v, "goal": GOALS[k], "met": v is not None and v <= GOALS[k]}
                     for k, v in vals.items()}
+    return res
+
+
+def _far_field(rdf: Any, heldout: dict, quick: bool, q: np.ndarray, p: np.ndarray,
+               passes: int) -> dict[str, Any]:
+    """The exact far field (:mod:`ura.systems.rdf.farfield`, ``RobotRdf.with_far_field``):
+    its banded errors, goals and margins (calibrated for it like the stored ones: 1e5
+    near-surface points per mesh; quick: a coarse 7 x 7 x 10 table, not cached, and no
+    margins)
+    on the same held-out points, and its query / link_minima times paired with the plain
+    field's in the same run."""
+    from ura.systems.rdf.margins import CALIBRATION_POINTS
+
+    t0 = time.perf_counter()
+    grid, radii = (7, 10) if quick else (25, 48)
+    rf = rdf.with_far_field(grid, radii, cache=not quick)
+    res: dict[str, Any] = {"grid": grid, "radii": radii,
+                           "build_or_load_s": time.perf_counter() - t0}
+    if not quick:
+        t0 = time.perf_counter()
+        rf.calibrate_margins(n=CALIBRATION_POINTS)
+        res["calibration_s"] = time.perf_counter() - t0
+    b = _banded(rf, heldout, quick)
+    for k in ("bands", "near_0_3cm", "far_3_40cm_max_relative_error", "margin_mm",
+              "conservative_max_overestimate_mm", "goals"):
+        res[k] = b[k]
+    res["far_by_radius"] = b["tails"]["far_by_radius"]
+
+    def timed(r: Any, fn: Callable[[Any], Any]) -> Callable[[], None]:
+        def run() -> None:
+            r.clear_cache()
+            fn(r)
+        return run
+
+    def qry(r: Any) -> Any:
+        return r.query(q, p)
+
+    res["query_ms"], res["plain_query_ms"] = _paired_best_ms(timed(rf, qry), timed(rdf, qry),
+                                                             passes)
+    res["query_time_ratio_vs_plain"] = res["query_ms"] / res["plain_query_ms"]
+    cloud = _minima_cloud(rdf, q, np.random.default_rng(77), 5000, 200)
+
+    def mins(r: Any) -> Any:
+        return r.link_minima(q, cloud, 0.1)
+
+    res["link_minima_5000_ms"], res["plain_link_minima_5000_ms"] = _paired_best_ms(
+        timed(rf, mins), timed(rdf, mins), passes * 3)
+    res["link_minima_time_ratio_vs_plain"] = (res["link_minima_5000_ms"]
+                                              / res["plain_link_minima_5000_ms"])
     return res
 
 
@@ -493,6 +491,7 @@ def _order(order: int, quick: bool, drake_cache: dict, heldout: dict) -> dict[st
         rdf = RobotRdf.load("panda", order, train=False)
     except MissingWeightsError as e:
         return {"missing": str(e)}
+    drake_cache[f"rdf{order}"] = rdf
     rng = np.random.default_rng(1000 + order)
     res: dict[str, Any] = {"order": order, "links": len(rdf.link_names)}
     res.update(_accuracy(rdf, 300 if quick else 2000, 200 if quick else 1000, 7000 + order))
@@ -556,16 +555,17 @@ def _order(order: int, quick: bool, drake_cache: dict, heldout: dict) -> dict[st
                 rdf.link_minima(q, cloud, 0.1, conservative=True)
 
             res[f"link_minima_{n}_conservative_ms"] = _best_ms(mins_c, passes * 3)
+    res["far_field"] = _far_field(rdf, heldout, quick, q, p, passes)
     res.update(_batch_rows(rdf, drake, rng, passes, quick))
     res.update(_cp_rows(rdf, q, rng, passes, quick))
     res["meets_speed_target"] = res["speedup_vs_drake"] >= 100
     return res
 
 
-def _tables(quick: bool) -> dict[str, Any]:
+def _tables(quick: bool, base: Any = None) -> dict[str, Any]:
     from ura.systems.rdf.tables import thesis_tables
 
-    return thesis_tables(quick, Q_LO, Q_HI)
+    return thesis_tables(quick, Q_LO, Q_HI, base)
 
 
 def run(quick: bool = False, tables: bool = False) -> dict[str, Any]:
@@ -594,7 +594,7 @@ def run(quick: bool = False, tables: bool = False) -> dict[str, Any]:
         "cp16_query_orders": [int(k) for k, v in done.items() if v["cp16_query_meets_target"]],
     }
     if quick:  # the thesis tables' smoke rows
-        out["tables"] = _tables(True)
+        out["tables"] = _tables(True, cache.get("rdf8"))
     out["seconds"] = time.perf_counter() - t0
     return out
 

@@ -22,6 +22,7 @@ The one-sided safety margin built on these samples is in :mod:`.margins`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import trimesh
@@ -36,6 +37,7 @@ __all__ = [
     "near_surface_points",
     "sample_heldout",
     "sharp_faces",
+    "tails_report",
 ]
 
 # bands of TRUE distance [m]: (name, lo, hi), lo < f_exact <= hi (inside: f_exact <= 0)
@@ -147,4 +149,61 @@ def sharp_faces(mesh: trimesh.Trimesh, angle: float = SHARP_ANGLE) -> np.ndarray
     sharp = np.asarray(mesh.face_adjacency_angles) >= angle
     out[adj[sharp, 0]] = True
     out[adj[sharp, 1]] = True
+    return out
+
+
+R_BINS = (0.0, 0.6, 0.8, 0.9, 1.0, 1.2, 2.0, np.inf)  # normalised radius |x| bins, near
+FAR_R_BINS = (0.0, 1.0, 1.5, 2.5, np.inf)  # and beyond 3 cm (|x| > 1: the extension)
+
+
+def _bin_name(lo: float, hi: float) -> str:
+    return f"{lo:g}-{hi:g}" if np.isfinite(hi) else f">{lo:g}"
+
+
+def _share(mask: np.ndarray, sel: np.ndarray) -> float:
+    return float(mask[sel].mean()) if sel.any() else 0.0
+
+
+def tails_report(rows: dict[str, np.ndarray], link_names: list[str]) -> dict[str, Any]:
+    """Where the largest errors sit (``rows``: per held-out point e = f - f_exact, f_exact,
+    normalised radius r, sharp closest feature, link index; all (P,)): the top 0.1 % of |e|
+    near the surface (0-3 cm) by link,
+    sharp feature and radius |x| against their base shares, errors by radius and feature,
+    and beyond 3 cm the relative error and its sign by radius (|x| > 1: the extension)."""
+    e, f, r, sharp, link = (rows[k] for k in ("e", "f", "r", "sharp", "link"))
+    a = np.abs(e)
+    near = (f > 0) & (f <= 0.03)
+    thr = float(np.quantile(a[near], 0.999))
+    top = near & (a >= thr)
+    out: dict[str, Any] = {"near_top_threshold_mm": thr * 1e3, "near_top_points": int(top.sum())}
+    out["near_top_link_share"] = {n: _share(link == k, top) for k, n in enumerate(link_names)}
+    out["near_top_sharp_share"] = _share(sharp, top)
+    out["near_sharp_base_share"] = _share(sharp, near)
+    out["near_by_feature"] = {
+        lab: {"points": int(s.sum()), "mean_mm": float(a[s].mean() * 1e3),
+              "p99_mm": float(np.percentile(a[s], 99) * 1e3), "max_mm": float(a[s].max() * 1e3)}
+        for lab, s in (("sharp", near & sharp), ("smooth", near & ~sharp)) if s.any()}
+    by_r, far_r = {}, {}
+    for lo, hi in zip(R_BINS[:-1], R_BINS[1:], strict=True):
+        s = near & (r > lo) & (r <= hi)
+        if s.any():
+            by_r[_bin_name(lo, hi)] = {
+                "points": int(s.sum()), "base_share": float(s.sum() / near.sum()),
+                "top_share": _share((r > lo) & (r <= hi), top),
+                "mean_mm": float(a[s].mean() * 1e3), "max_mm": float(a[s].max() * 1e3)}
+    out["near_by_radius"] = by_r
+    far = (f > 0.03) & (f <= 0.40)
+    for lo, hi in zip(FAR_R_BINS[:-1], FAR_R_BINS[1:], strict=True):
+        s = far & (r > lo) & (r <= hi)
+        if s.any():
+            rel = a[s] / f[s]
+            far_r[_bin_name(lo, hi)] = {
+                "points": int(s.sum()), "max_relative_error": float(rel.max()),
+                "p99_relative_error": float(np.percentile(rel, 99)),
+                "overestimated_fraction": float(np.mean(e[s] > 0))}
+    out["far_by_radius"] = far_r
+    worst = np.argsort(-np.where(near, a, -1.0))[:10]
+    out["near_worst"] = [{"link": link_names[int(link[k])], "error_mm": float(e[k] * 1e3),
+                          "true_mm": float(f[k] * 1e3), "radius": float(r[k]),
+                          "sharp": bool(sharp[k])} for k in worst]
     return out

@@ -18,8 +18,9 @@ link-frame points (P, 3) [m].
   fitted by least squares of the surface residual (|s - proj_ab(s)| - r over surface
   samples), started from the principal axis of the vertices.
 * :class:`VoxelSdf`: the exact signed distance sampled on a regular grid over the link's
-  bounding box grown by ``pad``, trilinearly interpolated; outside the grid the value at the
-  clamped point plus the distance to the grid box.
+  bounding box grown by ``pad``, trilinearly interpolated; outside the grid a coarser
+  ``outer`` grid over a larger box where given (two levels, as sparse voxel SDFs are), and
+  beyond every grid the value at the clamped point plus the distance to the grid box.
 * point sets (Chamfer): :func:`surface_points`, area-uniform surface samples; the distance of
   a point is the distance to its nearest sample (k-d tree), unsigned.
 """
@@ -141,8 +142,9 @@ class VoxelSdf:
     by ``pad`` [m], trilinear (see the module docstring)."""
 
     def __init__(self, mesh: trimesh.Trimesh, h: float, pad: float = 0.05,
-                 sdf: MeshSdf | None = None) -> None:
+                 sdf: MeshSdf | None = None, outer: VoxelSdf | None = None) -> None:
         sdf = sdf or MeshSdf(mesh)
+        self.outer = outer
         lo = np.asarray(mesh.bounds[0], float) - pad
         hi = np.asarray(mesh.bounds[1], float) + pad
         self.shape = np.maximum(np.ceil((hi - lo) / h).astype(int) + 1, 2)
@@ -154,11 +156,21 @@ class VoxelSdf:
 
     @property
     def n_voxels(self) -> int:
-        """Number of grid nodes."""
-        return int(np.prod(self.shape))
+        """Number of grid nodes (of both levels)."""
+        return int(np.prod(self.shape)) + (self.outer.n_voxels if self.outer else 0)
 
     def distance(self, p: np.ndarray) -> np.ndarray:
         """Trilinear signed distance (P,) [m] at points p (P, 3) [m]."""
+        if self.outer is None:
+            return self._trilinear(p)
+        inner = np.all((p >= self.lo) & (p <= self.hi), axis=1)
+        out = self.outer.distance(p)
+        if inner.any():
+            out[inner] = self._trilinear(p[inner])
+        return out
+
+    def _trilinear(self, p: np.ndarray) -> np.ndarray:
+        """This level's interpolant (P,) [m] (clamped + distance to the box outside)."""
         q = np.clip(p, self.lo, self.hi)
         outside = np.linalg.norm(p - q, axis=1)
         u = (q - self.lo) / self.h

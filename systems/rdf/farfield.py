@@ -170,9 +170,14 @@ def blend(r: np.ndarray, x: np.ndarray, v_fit: np.ndarray, g_fit: np.ndarray,
 
 def load_or_build(mesh: trimesh.Trimesh, norm: Normalisation, key: str, folder: Path | None,
                   grid: int = 25, radii: int = 48) -> FarField:
-    """The far field of a mesh, cached as ``<folder>/farfield_<key>_G<grid>_R<radii>.npz``
-    (``key``: the repaired mesh's hash; folder None: not cached)."""
-    name = f"farfield_v{VERSION}_{key[:20]}_G{grid}_R{radii}.npz"
+    """The far field of a mesh, cached as ``<folder>/farfield_v<VERSION>_<tag>_G<grid>_R<radii>
+    .npz`` (``tag``: a hash of ``key``, the repaired mesh's hash, the normalisation and the
+    layout constants; folder None: not cached)."""
+    import hashlib
+
+    tag = hashlib.sha256(f"{key}|{np.round(norm.center, 12).tolist()}|{norm.scale:.12g}|"
+                         f"{REACH}|{R_IN}|{R0}".encode()).hexdigest()[:20]
+    name = f"farfield_v{VERSION}_{tag}_G{grid}_R{radii}.npz"
     path = None if folder is None else Path(folder) / name
     if path is not None and path.exists():
         with np.load(path) as z:

@@ -74,6 +74,7 @@ RESOLUTIONS = {  # resolution -> env points, Chamfer robot points, spheres, voxe
 ERROR_POINTS = 10_000
 TIME_POINTS_MAX = 100_000  # larger N are timed on this many points and scaled
 VOXEL_PAD = 0.05  # [m] the voxel grids cover each link's box grown by this
+VOXEL_OUTER = (0.03, 0.45)  # [m] spacing and pad of the coarse outer grid (both levels)
 
 
 def _best_ms(fn: Callable[[], Any], passes: int) -> float:
@@ -188,18 +189,20 @@ def _allot(total: int, weights: np.ndarray) -> np.ndarray:
     return k
 
 
-def _models(exact: RobotExact, res: str, rng: np.random.Generator, spheres: dict
-            ) -> dict[str, tuple[str, Any]]:
+def _models(exact: RobotExact, res: str, rng: np.random.Generator, spheres: dict,
+            outer: dict, h_voxel: float | None = None) -> dict[str, tuple[str, Any]]:
     """The discrete models of resolution ``res``: method -> (primitives label, per-link
     distance callables or the Chamfer link points)."""
     rdf = exact.rdf
     _, n_pts, n_sph, h, _ = RESOLUTIONS[res]
+    h = h_voxel or h
     areas = np.array([exact.meshes[n].area for n in rdf.link_names])
     k_pts, k_sph = _allot(n_pts, areas), _allot(n_sph, areas)
     pts = [bl.surface_points(exact.meshes[n], k, rng) for n, k in
            zip(rdf.link_names, k_pts, strict=True)]
     sph = [spheres[n].prefix(k) for n, k in zip(rdf.link_names, k_sph, strict=True)]
-    vox = [bl.VoxelSdf(exact.meshes[n], h, VOXEL_PAD, exact.sdfs[n]) for n in rdf.link_names]
+    vox = [bl.VoxelSdf(exact.meshes[n], h, VOXEL_PAD, exact.sdfs[n], outer.get(n))
+           for n in rdf.link_names]
     return {"point_to_point": (f"{int(k_pts.sum())} pts", pts),
             "sphere_to_point": (f"{int(k_sph.sum())} sph", [s.distance for s in sph]),
             "voxel": (f"{sum(v.n_voxels for v in vox)} vox (h = {h * 1e3:g} mm)",
@@ -220,7 +223,7 @@ def _per_link_min(rdf, q: np.ndarray, fns: list, p_W: np.ndarray) -> np.ndarray:
 
 
 def _row(method: str, res: str, label: str, n_env: int, err: np.ndarray, ms: float) -> dict:
-    th = THESIS_TABLE_3_7[(method, res)]
+    th = THESIS_TABLE_3_7.get((method, res), (None, None, None, None))
     return {"method": method, "resolution": res, "primitives": label, "env_points": n_env,
             "mae_mm": float(np.abs(err).mean() * 1e3), "std_mm": float(err.std() * 1e3),
             "std_abs_mm": float(np.abs(err).std() * 1e3),
@@ -231,24 +234,30 @@ def _row(method: str, res: str, label: str, n_env: int, err: np.ndarray, ms: flo
 
 
 def table_3_7(load: Callable[[int], Any], q_list: np.ndarray, resolutions: tuple[str, ...],
-              passes: int, seed: int = 37_000, n_env: int | None = None) -> list[dict]:
+              passes: int, seed: int = 37_000, n_env: int | None = None,
+              quick: bool = False) -> list[dict]:
     """Rows of Table 3.7 (see the module docstring); ``load(order)`` returns the
     :class:`~.robot.RobotRdf` of that order (None: no weights); ``q_list`` (C, nq) the
     configurations (errors pooled over them, times at the first); ``n_env`` overrides the
-    resolution's number of environment points (the quick smoke row)."""
+    resolution's number of environment points and ``quick`` fits the sphere sets on 300
+    candidates and surface samples and the voxel grids at 4 cm (the quick smoke rows)."""
     rng = np.random.default_rng(seed)
     base = load(8)
     exact = RobotExact(base)
     n_max = max(RESOLUTIONS[r][2] for r in resolutions)
-    spheres = {n: bl.fit_sphere_set(exact.meshes[n], n_max, rng, exact.sdfs[n])
+    kw = {"n_candidates": 300, "n_surface": 300} if quick else {}
+    spheres = {n: bl.fit_sphere_set(exact.meshes[n], n_max, rng, exact.sdfs[n], **kw)
                for n in base.link_names}
     caps = [bl.fit_capsule(exact.meshes[n], rng).distance for n in base.link_names]
+    # the voxel grids' coarse outer level (shared by the resolutions; quick: none)
+    outer = {} if quick else {n: bl.VoxelSdf(exact.meshes[n], VOXEL_OUTER[0], VOXEL_OUTER[1],
+                                             exact.sdfs[n]) for n in base.link_names}
     rows = []
     for res in resolutions:
         n_res, *_, order = RESOLUTIONS[res]
         n_env_res = n_env or n_res
         envs = [env_points(exact, q, n_env_res, rng) for q in q_list]
-        models = _models(exact, res, rng, spheres)
+        models = _models(exact, res, rng, spheres, outer, 0.04 if quick else None)
         rdf = load(order)
         evals: dict[str, tuple[str, Callable]] = {
             m: (lab, (lambda q, p, v=v: _chamfer(base, q, v, p)) if m == "point_to_point"
@@ -258,6 +267,10 @@ def table_3_7(load: Callable[[int], Any], q_list: np.ndarray, resolutions: tuple
                                      lambda q, p: _per_link_min(base, q, caps, p))
         if rdf is not None:
             evals["rdf_to_point"] = (f"N={order}", lambda q, p, r=rdf: r.distance(q, p)[0])
+            if not quick:  # the exact far field beyond 1.5-3 cm (not in the thesis)
+                rf = rdf.with_far_field()
+                evals["rdf_far_field_to_point"] = (f"N={order} + far field",
+                                                   lambda q, p, r=rf: r.distance(q, p)[0])
         for method, (label, fn) in evals.items():
             err = np.concatenate([fn(q, p) - f for q, (p, f) in zip(q_list, envs,
                                                                      strict=True)])
@@ -272,17 +285,24 @@ def table_3_7(load: Callable[[int], Any], q_list: np.ndarray, resolutions: tuple
     return rows
 
 
-def thesis_tables(quick: bool, q_lo: np.ndarray, q_hi: np.ndarray) -> dict[str, Any]:
+def thesis_tables(quick: bool, q_lo: np.ndarray, q_hi: np.ndarray, base: Any = None
+                  ) -> dict[str, Any]:
     """Thesis Tables 3.6 and 3.7 of the Panda (see the module docstring); quick: one tiny row of
     Table 3.6 (order 8, 100 points) and of each Table 3.7 method (low resolution, 100
     environment points, one configuration). Configurations: the Panda's home and two
-    uniform in [q_lo, q_hi] (7,) [rad]."""
+    uniform in [q_lo, q_hi] (7,) [rad]. ``base``: the order-8 spherical RobotRdf if already
+    loaded (its ellipsoidal twin shares its weights)."""
     from ura import models
 
     from .errors import MissingWeightsError
     from .robot import RobotRdf
 
     loaded: dict = {}
+    if base is not None:
+        loaded[8, "sphere"] = base
+        loaded[8, "ellipsoid"] = RobotRdf(base.robot_name, base.weights, base.tree,
+                                          base.joint_names, "ellipsoid", base.tau,
+                                          source=base.source)
 
     def load(order: int, projection: str = "sphere"):
         if (order, projection) not in loaded:
@@ -300,7 +320,7 @@ def thesis_tables(quick: bool, q_lo: np.ndarray, q_hi: np.ndarray) -> dict[str, 
                     (100,) if quick else (100, 1000, 10_000, 1_000_000), 1 if quick else 5)
     t1 = time.perf_counter()
     t37 = table_3_7(load, qs[:1] if quick else qs, ("L",) if quick else ("L", "M", "H"),
-                    1 if quick else 5, n_env=100 if quick else None)
+                    1 if quick else 5, n_env=100 if quick else None, quick=quick)
     return {"table_3_6": t36, "table_3_7": t37, "table_3_6_s": t1 - t0,
             "table_3_7_s": time.perf_counter() - t1, "quick": quick,
             "table_3_7_configurations": len(qs[:1] if quick else qs),
