@@ -74,7 +74,7 @@ def test_recursive_estimator_recovers_damping_and_friction_offline():
     zeta, mu = np.array([40.0, 8.0]), np.array([18.0, 3.0])
     rng = np.random.default_rng(0)
     v_real, v_sim, S = np.zeros(2), np.zeros(2), np.zeros((2, 2))
-    theta, P = np.zeros((2, 2)), np.tile(np.eye(2), (2, 1, 1))
+    theta, P = np.zeros((2, 2)), np.tile(0.5 * np.eye(2), (2, 1, 1))
     u_prev = np.zeros(2)
     for k in range(1500):  # 15 s at 100 Hz
         u = np.array([0.5, 0.8]) * np.sin(2 * np.pi * np.array([1.0, 1.4]) * k * 0.01)
@@ -89,3 +89,16 @@ def test_recursive_estimator_recovers_damping_and_friction_offline():
     # masked joints keep their parameters
     t2, _ = rpem_update(theta, P, S, np.ones(2), np.array([False, False]))
     np.testing.assert_array_equal(t2, theta)
+
+
+def test_estimator_covariance_stays_positive_definite_and_bounded():
+    # poorly exciting regressors (nearly collinear, as while a joint sticks) for many steps:
+    # plain RLS loses definiteness by rounding and forgetting winds it up; the bounds hold
+    rng = np.random.default_rng(3)
+    theta, P = np.zeros((1, 2)), 0.5 * np.eye(2)[None]
+    for _ in range(20000):
+        psi = np.array([[1e-4, 0.4]]) * (1 + 1e-9 * rng.standard_normal(2))
+        theta, P = rpem_update(theta, P, psi, 1e-3 * rng.standard_normal(1), np.array([True]))
+    w = np.linalg.eigvalsh(P[0])
+    assert np.all(w >= 1e-7 * (1 - 1e-9)) and np.all(w <= 1.0 * (1 + 1e-9))
+    np.testing.assert_allclose(P[0], P[0].T, rtol=0, atol=1e-15)

@@ -148,7 +148,8 @@ class TwinSettings:
     Attributes:
         dt: [s] update period (= the command/status period); substeps: twin model substeps.
         theta0: initial log10 (damping, friction), (2,) or (n, 2); default (0, 0): 1 and 1.
-        p0: initial covariance [decades^2]; forgetting, noise_var, max_step as rpem_update.
+        p0: initial covariance [decades^2]; forgetting, noise_var, max_step, p_max as
+            rpem_update (P's eigenvalues within [1e-7, p_max]).
         rho, window: the curriculum's Eq. 3.19 threshold and T (Table 3.2).
         pretrain: the first T paired samples only observe (the thesis's pre-training
             comparison, Fig. 3.6): their Eq. 3.19 and MAE are the nominal twin's.
@@ -157,10 +158,11 @@ class TwinSettings:
     dt: float = 0.01
     substeps: int = 10
     theta0: tuple = (0.0, 0.0)
-    p0: float = 1.0
-    forgetting: float = 0.99
+    p0: float = 0.5
+    forgetting: float = 0.995
     noise_var: float = 1e-3
     max_step: float = 0.1
+    p_max: float = 1.0
     rho: float = RHO
     window: int = field(default=T_SAMPLES)
     pretrain: bool = True
@@ -253,7 +255,7 @@ class DigitalTwin(LeafSystem):
             theta, P = rpem_update(L.get(x, "theta").reshape(n, 2),
                                    L.get(x, "P").reshape(n, 2, 2), psi, v_real - v_sim, mask,
                                    forgetting=s.forgetting, noise_var=s.noise_var,
-                                   max_step=s.max_step)
+                                   max_step=s.max_step, p_max=s.p_max)
             x[L.slices["theta"]] = theta.reshape(-1)
             x[L.slices["P"]] = P.reshape(-1)
         b = int(x[L.slices["b_next"]][0])

@@ -140,8 +140,9 @@ def step_joints(drive: JointDrive, v: np.ndarray, u: np.ndarray, zeta: np.ndarra
 
 
 def rpem_update(theta: np.ndarray, P: np.ndarray, psi: np.ndarray, e: np.ndarray,
-                active: np.ndarray, *, forgetting: float = 0.99, noise_var: float = 1e-3,
-                max_step: float = 0.1, p_max: float = 100.0) -> tuple[np.ndarray, np.ndarray]:
+                active: np.ndarray, *, forgetting: float = 0.995, noise_var: float = 1e-3,
+                max_step: float = 0.1, p_max: float = 1.0,
+                p_min: float = 1e-7) -> tuple[np.ndarray, np.ndarray]:
     """One recursive Gauss-Newton (RLS) step per joint on theta (n, 2) [log10 units].
 
     Args:
@@ -149,7 +150,8 @@ def rpem_update(theta: np.ndarray, P: np.ndarray, psi: np.ndarray, e: np.ndarray
         e: (n,) velocity errors real - sim [rad/s]; active: (n,) bool (masked joints keep
         theta and P).
         forgetting: lambda; noise_var: [(rad/s)^2] the innovation variance floor;
-        max_step: [decades] bound on one update; p_max: bound on trace(P) (no wind-up).
+        max_step: [decades] bound on one update; p_min, p_max: [decades^2] bounds on the
+        eigenvalues of P (no loss of definiteness, no wind-up).
     Returns:
         (theta, P) updated, theta within :data:`EXPONENT_RANGE`.
     """
@@ -158,8 +160,12 @@ def rpem_update(theta: np.ndarray, P: np.ndarray, psi: np.ndarray, e: np.ndarray
     gain = Ppsi / denom[:, None]
     step = np.clip(gain * e[:, None], -max_step, max_step)
     P_new = (P - np.einsum("ja,jb->jab", gain, Ppsi)) / forgetting
-    trace = np.trace(P_new, axis1=1, axis2=2)
-    P_new *= np.minimum(1.0, p_max / np.maximum(trace, 1e-300))[:, None, None]
+    # keep P symmetric positive definite with eigenvalues in [p_min, p_max]: the plain RLS
+    # update loses definiteness by rounding after ~1e4 steps of poor excitation (a sticking
+    # joint), and forgetting winds it up; either makes the estimate jump off (both seen)
+    w, V = np.linalg.eigh(0.5 * (P_new + np.swapaxes(P_new, 1, 2)))
+    w = np.clip(w, p_min, p_max)
+    P_new = np.einsum("jab,jb,jcb->jac", V, w, V)
     on = np.asarray(active, dtype=bool)
     theta_new = np.where(on[:, None], np.clip(theta + step, *EXPONENT_RANGE), theta)
     return theta_new, np.where(on[:, None, None], P_new, P)
