@@ -23,7 +23,7 @@ import typing
 
 from .scenario_cells import WarehouseFill, WarehouseUnload
 from .scenario_climber import ClimberSpec
-from .scenario_hose import HoseGoNoGo, HoseQcCell, HoseSpiralSearch
+from .scenario_hose import HoseCutAndInspect, HoseGoNoGo, HoseQcCell, HoseSpiralSearch
 from .scenario_tactile import TactileSpec
 from .scenario_tp import TaskPrioritySpec
 
@@ -203,12 +203,12 @@ class Climber(ClimberSpec):
 #: Every application, in the order `ura scenarios list` documents them: the registry.
 APP_TYPES: tuple[type, ...] = (JointTrajectory, BaseTracking, TaskPriority, TactileCalibration,
                                ConnectorPull, CableAlignment, GraspAndLift, Climber,
-                               HoseSpiralSearch, HoseGoNoGo, HoseQcCell,
+                               HoseSpiralSearch, HoseGoNoGo, HoseQcCell, HoseCutAndInspect,
                                WarehouseFill, WarehouseUnload)
 #: The type of a scenario's ``app`` field.
 App = typing.Union[JointTrajectory, BaseTracking, TaskPriority, TactileCalibration,  # noqa: UP007
                    ConnectorPull, CableAlignment, GraspAndLift, Climber,
-                   HoseSpiralSearch, HoseGoNoGo, HoseQcCell,
+                   HoseSpiralSearch, HoseGoNoGo, HoseQcCell, HoseCutAndInspect,
                    WarehouseFill, WarehouseUnload]
 assert set(typing.get_args(App)) == set(APP_TYPES)
 #: Application name -> its class (the YAML tag is the class name).
