@@ -58,6 +58,7 @@ class IdentificationData:
         Y: (N, n, P) regressor at the measured q, qd and estimated qdd; tau_fixed: (N, n).
         base: the base-parameter reduction of the model.
         pi0: (P,) the nominal (model) standard parameters.
+        build_seconds: [s] wall time of the acceleration estimate and the regressor build.
     """
 
     qd: np.ndarray
