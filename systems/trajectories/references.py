@@ -37,7 +37,10 @@ __all__ = [
     "ReferenceSpecError",
     "RobotJointReference",
     "cartesian_reference",
+    "constant_orientation",
     "joint_reference",
+    "piecewise_orientation",
+    "piecewise_path",
 ]
 
 #: the path kinds of a waypoint table
@@ -92,6 +95,33 @@ class _ConstantOrientation(OrientationPath):
         zero = np.zeros(shape + (3,))
         return OrientationSample(np.broadcast_to(self.q0, shape + (4,)).copy(), zero,
                                  zero.copy())
+
+
+def piecewise_path(segments: Sequence[PositionPath]) -> PositionPath:
+    """Position paths that follow each other in time (segment k's tf = segment k+1's t0) as
+    one path: evaluate(t) uses the segment covering t. Raises ValueError on gaps/overlaps."""
+    _check_chain("piecewise_path", segments)
+    return _PiecewisePath(segments)
+
+
+def piecewise_orientation(segments: Sequence[OrientationPath]) -> OrientationPath:
+    """Orientation paths that follow each other in time, as one (see :func:`piecewise_path`)."""
+    _check_chain("piecewise_orientation", segments)
+    return _PiecewiseOrientation(segments)
+
+
+def constant_orientation(q0: ArrayLike, t0: float, tf: float) -> OrientationPath:
+    """q(t) = q0 (wxyz) on [t0, tf], zero angular velocity."""
+    return _ConstantOrientation(np.asarray(q0, dtype=float), t0, tf)
+
+
+def _check_chain(where: str, segments: Sequence[Any]) -> None:
+    if not segments:
+        raise ValueError(f"{where}: no segments")
+    for k, (a, b) in enumerate(zip(segments, segments[1:], strict=False)):
+        if abs(b.t0 - a.tf) > 1e-9 * max(1.0, abs(a.tf)):
+            raise ValueError(f"{where}: segment {k + 1} starts at {b.t0} s, segment {k} ends "
+                             f"at {a.tf} s (segments must follow each other)")
 
 
 def _law(kind: str, t0: float, t1: float) -> TimeLaw:

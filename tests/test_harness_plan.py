@@ -1,0 +1,179 @@
+"""Wire-harness configuration and planning (thesis Sec. 1.2.3, 1.2.5): the example harness's
+operations become TCP references that pass through every clip along its axis, bend the wires
+no tighter than their minimum radius, and refuse what cannot be built, naming file and key."""
+
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from ura.systems.cells.harness_config import (
+    HarnessConfigError,
+    load_harness_config,
+    parse_harness_config,
+)
+from ura.systems.cells.harness_plan import (
+    BEND_FACTOR,
+    CLIP_AXIS_DEG,
+    INDICATOR_STOP,
+    PULL_SPEED,
+    ROUTE_SPEED,
+    HarnessPlanError,
+    grasp_point,
+    plan_harness,
+    taping_frame,
+)
+from ura.systems.trajectories.quaternion import quat_rotate
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "models" / "cells" / "harness_example.yaml"
+
+
+@pytest.fixture(scope="module")
+def example():
+    return load_harness_config(EXAMPLE)
+
+
+@pytest.fixture(scope="module")
+def plans(example):
+    return plan_harness(example)
+
+
+def _doc() -> dict:
+    return yaml.safe_load(EXAMPLE.read_text())
+
+
+def _samples(plan, dt: float = 2e-3):
+    t = np.arange(plan.t0, plan.tf, dt)
+    return t, plan.trajectory.evaluate(t)
+
+
+def test_example_plans_every_operation_in_order(plans, example) -> None:
+    assert [p.op.op for p in plans] == [op.op for op in example.sequence]
+    assert {p.arm for p in plans if p.op.op == "tape"} == {"auxiliary"}
+    for a, b in zip(plans, plans[1:], strict=False):
+        assert b.t0 == pytest.approx(a.tf, abs=1e-9)
+    ins = plans[0].info
+    assert ins["fin_force_N"] == 15.0 and ins["indicator_stop_m"] == INDICATOR_STOP
+    assert plans[4].info["fin_force_N"] == 11.0  # the 11-pin holder (FEA, Sec. 1.2.2)
+
+
+def test_references_are_continuous_and_tool_points_down(plans, example) -> None:
+    up = example.bench.rotation()[:, 2]
+    for plan in plans:
+        t, s = _samples(plan)
+        step = np.linalg.norm(np.diff(s.p, axis=0), axis=1)
+        v_max = np.linalg.norm(s.v, axis=1).max()
+        # no jump between segments: every step within what the peak speed covers (+1 %)
+        assert step.max() <= 1.01 * v_max * 2e-3 + 1e-9
+        if plan.op.op != "tape":
+            z_tool = quat_rotate(s.q, np.array([0.0, 0.0, 1.0]))
+            assert np.allclose(z_tool, -up, atol=1e-9)
+
+
+def test_route_passes_each_clip_along_its_axis(plans, example) -> None:
+    bench = example.bench.matrix()
+    up = example.bench.rotation()[:, 2]
+    for plan in (p for p in plans if p.op.op == "route"):
+        t, s = _samples(plan)
+        v_h = s.v - np.outer(s.v @ up, up)
+        along = np.linalg.norm(v_h, axis=1) > 0.5 * ROUTE_SPEED  # routing, not approaching
+        for name in plan.info["clips"]:
+            T = bench @ example.clips[name].matrix()
+            d = np.where(along, np.linalg.norm(s.p - T[:3, 3], axis=1), np.inf)
+            k = int(np.argmin(d))
+            # through the clip (shifted sideways by the parallel-insertion offset)
+            assert d[k] <= abs(plan.op.offset) + 2e-4
+            v = s.v[k] / np.linalg.norm(s.v[k])
+            angle = math.degrees(math.acos(min(1.0, abs(float(v @ T[:3, 0])))))
+            assert angle <= CLIP_AXIS_DEG
+
+
+def test_route_bends_no_tighter_than_the_wire_allows(plans, example) -> None:
+    for plan in (p for p in plans if p.op.op == "route"):
+        branch = example.branches[plan.op.branch]
+        t, s = _samples(plan)
+        speed = np.linalg.norm(s.v, axis=1)
+        moving = speed > 0.5 * speed.max()  # the constant-speed route, not the approaches
+        a_perp = np.linalg.norm(np.cross(s.v, s.a), axis=1)[moving] / speed[moving]
+        curvature = a_perp / speed[moving] ** 2
+        assert curvature.max() <= 1.0 / (BEND_FACTOR * branch.wire_diameter) + 1e-6
+        if any(n in example.vias for n in plan.op.through):
+            assert curvature.max() > 1.0  # and the vias do bend the route (radius < 1 m)
+
+
+def test_insert_pulls_at_constant_speed_along_the_holder(plans, example) -> None:
+    plan = plans[0]
+    x_h = np.array(plan.info["pull_direction"])
+    t = np.linspace(plan.info["pull_start_s"] + 0.1, plan.info["pull_end_s"] - 0.1, 50)
+    v = plan.trajectory.evaluate(t).v
+    assert np.allclose(v, PULL_SPEED * x_h, atol=1e-9)
+
+
+def test_grasp_point_centres_the_wire_subset(example) -> None:
+    b11 = example.branches["B11"]
+    toward = np.array([1.0, -0.1, 0.03])  # any point ahead of the holder along +x
+    p_all, w_all = grasp_point(example, b11, None, toward, "t")
+    p_sub, w_sub = grasp_point(example, b11, (0, 5), toward, "t")
+    # wires 0-5 of 11 are centred (2.5 - 5) pitches from the row's centre, sideways
+    assert np.linalg.norm(p_sub - p_all) == pytest.approx(2.5 * b11.pitch, abs=1e-12)
+    assert w_sub < w_all
+
+
+def test_taping_frame_is_clip_offset_then_rotated(example) -> None:
+    op = next(o for o in example.sequence if o.op == "tape")
+    T = taping_frame(example, op)
+    C = example.bench.matrix() @ example.clips[op.clip].matrix()
+    a = math.radians(op.x_rot_deg)
+    assert np.allclose(T[:3, 3], C[:3, 3] + op.dx * C[:3, 0] + op.dz * C[:3, 2], atol=1e-12)
+    assert np.allclose(T[:3, 0], C[:3, 0], atol=1e-12)
+    assert np.allclose(T[:3, 2], math.cos(a) * C[:3, 2] - math.sin(a) * C[:3, 1], atol=1e-12)
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda d: d["sequence"][1]["through"].__setitem__(1, "C99"),
+     "sequence[1].through[1]: 'C99' is not a clip or via"),
+    (lambda d: d["branches"]["B6"].__setitem__("pins", 11),
+     "branches.B6.pins: 11 pins do not fit holder H6"),
+    (lambda d: d["sequence"].insert(0, {"op": "route", "branch": "B10", "through": ["C8"]}),
+     "routed before its connector is inserted"),
+    (lambda d: d["holders"]["H6"].__setitem__("type", "pin99"), "holders.H6.type"),
+    (lambda d: d["sequence"][5].__setitem__("wires", [3, 20]), "sequence[5].wires"),
+    (lambda d: d.pop("clips"), "clips: missing"),
+])
+def test_bad_configurations_name_file_and_key(edit, message) -> None:
+    doc = _doc()
+    edit(doc)
+    with pytest.raises(HarnessConfigError, match=None) as info:
+        parse_harness_config(doc, "cell.yaml")
+    assert str(info.value).startswith("cell.yaml: ") and message in str(info.value)
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    # a clip at a corner (the route turns 90 deg inside it)
+    (lambda d: d["sequence"][1].__setitem__("through", ["C1", "C2", "C3"]),
+     "turns 43 deg at clip C2"),
+    (lambda d: d["branches"]["B6"].__setitem__("length", 0.3), "needs"),
+    (lambda d: d["branches"]["B11"].__setitem__("wire_diameter", 0.0022),
+     "cannot separate wires 0-5 of B11"),
+    (lambda d: d["clips"]["C2"].__setitem__("rpy_deg", [0, 0, 40]), "x axis is 40 deg off"),
+])
+def test_unbuildable_plans_are_refused_with_the_reason(edit, message) -> None:
+    doc = copy.deepcopy(_doc())
+    edit(doc)
+    with pytest.raises(HarnessPlanError) as info:
+        plan_harness(parse_harness_config(doc, "cell.yaml"))
+    assert message in str(info.value) and "cell.yaml" in str(info.value)
+
+
+def test_unreadable_file_is_one_clear_error(tmp_path) -> None:
+    bad = tmp_path / "h.yaml"
+    bad.write_text("bench: [unclosed")
+    with pytest.raises(HarnessConfigError, match="not valid YAML"):
+        load_harness_config(bad)
+    with pytest.raises(HarnessConfigError, match="cannot read"):
+        load_harness_config(tmp_path / "missing.yaml")
