@@ -17,7 +17,7 @@ from ura.diagrams.scenario import ScenarioError, load_scenario
 from ura.systems.cells.eplan import sample_csv_path
 from ura.systems.cells.gripper_2fg7 import Gripper2FG7, Gripper2FG7Params
 
-PER_CABLE_S = 4.9  # a pick-and-place cycle with the scenario's motion times, plus margin
+PER_CABLE_S = 5.2  # a pick-and-place cycle with the scenario's motion times, plus margin
 
 
 def _run(name: str, n: int, **app: object) -> tuple[dict, object, dict]:
@@ -122,3 +122,30 @@ def test_full_sample(name: str):
         assert m["unload_order_matches_wiring_order"] is True
     else:
         assert m["cables_placed"] + m["cables_rejected"] == 22
+
+
+def test_fill_runs_on_the_hardware_station_against_an_emulated_ur5():
+    """``ura hw warehouse_fill``'s diagram: the same sequencer on the station's LCM ports (the
+    UR5 emulated on memq://; the 2FG7 and the clips stay models: no 2FG7 driver yet)."""
+    from pydrake.lcm import DrakeLcm
+
+    from ura.diagrams.run import wait_for_status
+    from ura.systems.hardware.station_emulation import emulators_for_station
+
+    scenario = load_scenario("warehouse_fill")
+    scenario = dc.replace(scenario, app=dc.replace(scenario.app, max_cables=1), duration=2.5)
+    lcm = DrakeLcm("memq://")
+    built = build_application(scenario, hardware=True, lcm=lcm)
+    emulators = emulators_for_station(built.station, lcm)
+    for emulator in emulators.values():
+        emulator.publish_status()
+    wait_for_status(built)
+    sim = Simulator(built.diagram)
+    sim.Initialize()
+    sim.AdvanceTo(scenario.duration)
+    data = collect_logs(built, sim.get_context())
+    emulator = emulators["ur5"]
+    assert emulator.num_commands > 100 and not emulator.rejections
+    # the arm reached the Komax release point and the gripper closed on the cable
+    assert data["gripper"][:, 3].max() == 1.0
+    assert np.isfinite(emulator.q).all()

@@ -268,9 +268,14 @@ def _plot(app: AppDiagram, path: Path, data: Logs, title: str) -> Path:
 
     t = data["time"]
     fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    axes[0].plot(t, data["force"][:, 0], label="insertion force (both clips)")
-    axes[0].axhline(app.extras["force_limit_N"], color="r", ls="--", label="clip limit")
-    axes[0].set_ylabel("force [N]")
+    if app.extras["mode"] == FILL:
+        axes[0].plot(t, data["force"][:, 0], label="insertion force (both clips)")
+        axes[0].axhline(app.extras["force_limit_N"], color="r", ls="--", label="clip limit")
+        axes[0].set_ylabel("force [N]")
+    else:
+        axes[0].plot(t, data["world"][:, 5], label="cables delivered to the wiring cell")
+        axes[0].plot(t, data["world"][:, 2], label="cables in the warehouse")
+        axes[0].set_ylabel("cables")
     axes[0].legend(loc="upper right")
     axes[1].plot(t, data["tcp"][:, 2], label="TCP z")
     axes[1].set_ylabel("TCP z [m]")

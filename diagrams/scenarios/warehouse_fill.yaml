@@ -12,7 +12,7 @@ name: warehouse_fill
 description: UR5 + 2FG7 fills the cable warehouse from the shipped EPLAN sample (LIFO plan, clip force checked, retries).
 time_step: 0.004
 control_period: 0.004
-duration: 105.0
+duration: 115.0
 log_period: 0.02
 camera:
   position: [1.3, -0.6, 0.9]

@@ -8,7 +8,7 @@ name: warehouse_unload
 description: UR5 + 2FG7 empties the cable warehouse in wiring order (LIFO).
 time_step: 0.004
 control_period: 0.004
-duration: 105.0
+duration: 115.0
 log_period: 0.02
 camera:
   position: [1.3, -0.6, 0.9]
