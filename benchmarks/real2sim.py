@@ -55,12 +55,12 @@ def _identification(quick: bool) -> dict[str, Any]:
 
     noise = 0.05
     duration = 4.0 if quick else 20.0
-    de_opts = dict(maxiter=40, popsize=6) if quick else dict(maxiter=400, popsize=12)
+    de_opts = dict(maxiter=30, popsize=6) if quick else dict(maxiter=400, popsize=12)
     plant = MultibodyPlant(0.0)
     add_model(plant, "panda")
     plant.Finalize()
     model = InverseDynamicsModel(plant)
-    base = model_base(model, PANDA_LOWER, PANDA_UPPER, num=60 if quick else 200)
+    base = model_base(model, PANDA_LOWER, PANDA_UPPER, num=40 if quick else 200)
     t = np.arange(0.0, duration, 0.01)
     q, qd, qdd = fourier_excitation(t, PANDA_HOME, f0=1.0 / duration if not quick else 0.25,
                                     qd_max=1.0, q_range=0.6, seed=3)
@@ -90,7 +90,7 @@ def _twin(quick: bool) -> dict[str, Any]:
     from ura.systems.identification.twin import TwinSettings, default_arm, run_twin
 
     arm = default_arm().first(3) if quick else default_arm()
-    duration = 12.0 if quick else 40.0
+    duration = 10.0 if quick else 40.0
     res = run_twin(arm, TwinSettings(), duration=duration, url="memq://")
     return {
         "twin_joints": arm.num_joints,
