@@ -1,0 +1,117 @@
+"""Visual inspection of the harness clips (thesis Sec. 1.2.4): the crop is the clip's 10 x 10 cm
+neighbourhood in the clip frame, normalised to [0, 1] by the box; the geometric check passes a
+wire seated in the compartment and fails one left on the retention tab or beside the clip, and a
+failed clip maps to a re-push (Sec. 1.2.5)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ura.systems.cells.harness_inspect import (
+    ClipClassifier,
+    ClipCompartment,
+    CropBox,
+    GeometricClipCheck,
+    crop_clip,
+    inspect_clips,
+    synthetic_cloud,
+    to_clip_frame,
+)
+
+
+def _frame(xyz, yaw_deg: float) -> np.ndarray:
+    a = np.radians(yaw_deg)
+    X = np.eye(4)
+    X[:3, :3] = [[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]]
+    X[:3, 3] = xyz
+    return X
+
+
+CLIPS = {"A": _frame([0.50, 0.10, 0.03], 0.0), "B": _frame([0.70, -0.05, 0.03], -90.0)}
+D = 0.0016  # wire diameter [m]
+
+
+def _wire_through(X: np.ndarray, z_local: float, y_local: float = 0.0, half: float = 0.06,
+                  ) -> np.ndarray:
+    """A straight wire along the clip's x axis at clip-frame height z_local (centre line)."""
+    pts = np.array([[-half, y_local, z_local], [half, y_local, z_local]])
+    return pts @ X[:3, :3].T + X[:3, 3]
+
+
+def _cloud(wires, seed: int = 0) -> np.ndarray:
+    return synthetic_cloud(CLIPS, wires, [D] * len(wires), bench_z=0.0,
+                           bench_xy=((0.35, 0.85), (-0.2, 0.25)), noise_std=0.2e-3,
+                           rng=np.random.default_rng(seed))
+
+
+def test_crop_is_aligned_and_normalised_by_the_box() -> None:
+    box = CropBox()
+    X = CLIPS["B"]
+    # a point 3 cm along the clip's own x axis, 1 cm above it: same normalised place for any yaw
+    p = (X[:3, :3] @ np.array([0.03, 0.0, 0.01]) + X[:3, 3])[None]
+    far = (X[:3, :3] @ np.array([0.08, 0.0, 0.0]) + X[:3, 3])[None]  # outside the 10 cm square
+    u = crop_clip(np.vstack([p, far]), X, box)
+    assert u.shape == (1, 3)
+    np.testing.assert_allclose(u[0], [0.8, 0.5, 0.5], atol=1e-12)  # exact affine map
+    np.testing.assert_allclose(to_clip_frame(p, X)[0], [0.03, 0.0, 0.01], atol=1e-12)
+    cloud = _cloud([_wire_through(X, -0.005)])
+    crop = crop_clip(cloud, X, box)
+    assert crop.min() >= 0.0 and crop.max() <= 1.0 and len(crop) > 100
+
+
+def test_seated_wire_passes_and_wire_on_the_tab_fails() -> None:
+    seated = [_wire_through(CLIPS["A"], -0.005), _wire_through(CLIPS["B"], -0.005)]
+    res = inspect_clips(_cloud(seated), CLIPS)
+    for name in CLIPS:
+        assert res[name].ok and res[name].probability > 0.9, res[name]
+        assert res[name].corrective is None
+    # B's wire rests on the tab (centre d/2 above the tab's top): B fails, A still passes
+    on_tab = [seated[0], _wire_through(CLIPS["B"], D / 2 + 0.001)]
+    res = inspect_clips(_cloud(on_tab, seed=1), CLIPS)
+    assert res["A"].ok
+    assert not res["B"].ok and res["B"].probability < 0.1
+    assert res["B"].corrective is not None and res["B"].corrective.op == "push"
+    assert res["B"].corrective.clip == "B"
+
+
+def test_wire_beside_the_clip_or_missing_fails() -> None:
+    beside = [_wire_through(CLIPS["A"], -0.005, y_local=0.02)]  # missed the entry by 2 cm
+    res = inspect_clips(_cloud(beside), {"A": CLIPS["A"]})
+    assert not res["A"].ok and res["A"].probability < 1e-9  # nothing in the seat at all
+    res = inspect_clips(_cloud([]), {"A": CLIPS["A"]})  # clip body and bench only
+    assert not res["A"].ok
+
+
+def test_partial_insertion_lowers_the_probability() -> None:
+    """A wire that is seated over half the clip and rides up over the tab for the rest."""
+    X = CLIPS["A"]
+    half_in = np.array([[-0.06, 0, -0.005], [0.0, 0, -0.005], [0.002, 0, 0.004],
+                        [0.06, 0, 0.004]]) @ X[:3, :3].T + X[:3, 3]
+    check = GeometricClipCheck()
+    p_half = check.probability(crop_clip(_cloud([half_in]), X))
+    p_full = check.probability(crop_clip(_cloud([_wire_through(X, -0.005)]), X))
+    assert p_half < 0.5 < p_full
+
+
+def test_classifier_protocol_plugs_in() -> None:
+    class Always:
+        def __init__(self, p: float) -> None:
+            self.p = p
+
+        def probability(self, points_normalised: np.ndarray) -> float:
+            assert points_normalised.ndim == 2 and points_normalised.shape[1] == 3
+            return self.p
+
+    assert isinstance(GeometricClipCheck(), ClipClassifier)
+    cloud = _cloud([_wire_through(CLIPS["A"], -0.005)])
+    res = inspect_clips(cloud, CLIPS, classifiers={"A": Always(0.2), "B": Always(0.9)})
+    assert not res["A"].ok and res["B"].ok
+    assert res["A"].probability == pytest.approx(0.2, abs=1e-12)  # passed through unchanged
+
+
+def test_compartment_geometry_is_consistent() -> None:
+    c = ClipCompartment()
+    # the planner's push goes 5 mm below the clip frame: inside the seat
+    assert c.seat_low < -0.005 < c.seat_high < 0.0 < c.tab_clearance
+    assert c.entry_width > c.width
