@@ -84,8 +84,9 @@ def test_bound_eigenvalue_vs_gershgorin_and_the_cfl_scaling() -> None:
     lam = stiffness_eigenvalue(p, x0, np.array([0]))
     assert lam < gershgorin_eigenvalue(p) * (1 + 1e-6)
     assert 0.8 * 4 * p.k_s / p.mass < lam
-    b1 = explicit_step_bound(p, anchor_idx=np.array([0]))
-    b4 = explicit_step_bound(p.with_(youngs_modulus=4 * 1002.6e6), anchor_idx=np.array([0]))
+    b1 = explicit_step_bound(p, anchor_idx=np.array([0]), method="modal")
+    b4 = explicit_step_bound(p.with_(youngs_modulus=4 * 1002.6e6), anchor_idx=np.array([0]),
+                             method="modal")
     assert b4 == pytest.approx(b1 / 2, rel=0.02)  # the anchor spring adds ~1 %
 
 

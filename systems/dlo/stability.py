@@ -10,7 +10,9 @@ the mass-normalised stiffness M^-1 K) the step is stable iff ``lambda dt^2 + 2 g
 (trace/determinant of the 2x2 step matrix), so the largest stable step is
 ``dt_max = (sqrt(gamma^2 + 4 lambda_max) - gamma) / lambda_max`` (``2 / omega_max`` without
 damping). :func:`explicit_step_bound` computes it from the Hessian of the elastic energy at
-the initial configuration (exact gradient, central differences), or from a Gershgorin bound.
+the initial configuration (exact gradient, central differences), or from a Gershgorin bound;
+its default ("exact") bisects on the spectral radius of the linearised step matrix, which
+also accounts for the attachment dampers (a light anchored mass with c_a / m >> k_d / m).
 
 Instability criterion (:func:`simulate_explicit`): the state turns non-finite, a segment is
 stretched beyond twice its rest length, or the mechanical energy (kinetic + elastic +
@@ -68,19 +70,58 @@ def gershgorin_eigenvalue(p: CableParams, anchored: bool = True) -> float:
     return lam / p.mass
 
 
+def _damping_rates(p: CableParams, anchor_idx: np.ndarray | None) -> np.ndarray:
+    """Per-coordinate damping rate (3n,) [1/s]: k_d / m, plus c_a / m at anchored masses."""
+    g = np.full(3 * p.n, p.damping / p.mass)
+    for i in ([] if anchor_idx is None else np.asarray(anchor_idx) % p.n):
+        g[3 * i: 3 * i + 3] += p.attachment_damping / p.mass
+    return g
+
+
+def _spectral_radius(A: np.ndarray, b: np.ndarray, dt: float) -> float:
+    """Spectral radius of the semi-implicit Euler step matrix of x'' + diag(b) x' + A x = 0."""
+    m = A.shape[0]
+    eye = np.eye(m)
+    D = eye - dt * np.diag(b)
+    S = np.block([[eye - dt * dt * A, dt * D], [-dt * A, D]])
+    return float(np.abs(np.linalg.eigvals(S)).max())
+
+
 def explicit_step_bound(p: CableParams, x0: np.ndarray | None = None,
-                        anchor_idx: np.ndarray | None = None, method: str = "eig") -> float:
-    """Largest stable step [s] of the semi-implicit Euler scheme (module docstring);
-    ``method`` "eig" (Hessian at ``x0``, default a straight horizontal cable) or "gershgorin"."""
+                        anchor_idx: np.ndarray | None = None, method: str = "exact") -> float:
+    """Largest stable step [s] of the semi-implicit Euler scheme, linearised at ``x0`` (default
+    a straight horizontal cable). ``method``: "exact" (bisection on the spectral radius of the
+    step matrix with the Hessian K and the damping of every mass, anchors' dampers included),
+    "modal" (module docstring's formula with lambda_max and gamma = k_d / m), "gershgorin"
+    (the formula with Gershgorin's lambda and the largest damping rate: conservative)."""
+    if x0 is None:
+        x0 = np.zeros((p.n, 3))
+        x0[:, 0] = np.arange(p.n) * p.segment_length
+    rates = _damping_rates(p, anchor_idx)
     if method == "gershgorin":
-        lam = gershgorin_eigenvalue(p, anchored=anchor_idx is not None and len(anchor_idx) > 0)
-    else:
-        if x0 is None:
-            x0 = np.zeros((p.n, 3))
-            x0[:, 0] = np.arange(p.n) * p.segment_length
-        lam = stiffness_eigenvalue(p, x0, anchor_idx)
+        anchored = anchor_idx is not None and len(anchor_idx) > 0
+        lam, gamma = gershgorin_eigenvalue(p, anchored=anchored), float(rates.max())
+        return (math.sqrt(gamma**2 + 4.0 * lam) - gamma) / lam
+    pa = params_arrays(p)
+    idx = np.zeros(0, np.int64) if anchor_idx is None else np.asarray(anchor_idx, np.int64)
+    A = _hessian(np.asarray(x0, float), pa, idx, np.asarray(x0, float)[idx]) / p.mass
+    lam = float(np.linalg.eigvalsh(A)[-1])
     gamma = p.damping / p.mass
-    return (math.sqrt(gamma**2 + 4.0 * lam) - gamma) / lam
+    modal = (math.sqrt(gamma**2 + 4.0 * lam) - gamma) / lam
+    if method == "modal":
+        return modal
+    # bracket: the formula with the largest damping rate (below), the undamped 2 / omega_max
+    # (above; grown while still stable), then bisection to 1e-3 relative
+    g_max = float(rates.max())
+    lo, hi = (math.sqrt(g_max**2 + 4.0 * lam) - g_max) / lam, 2.0 / math.sqrt(lam)
+    if _spectral_radius(A, rates, lo) > 1.0 + 1e-9:
+        lo = 0.0
+    while _spectral_radius(A, rates, hi) <= 1.0 + 1e-9:
+        lo, hi = hi, 1.5 * hi
+    while hi - lo > 1e-3 * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _spectral_radius(A, rates, mid) <= 1.0 + 1e-9 else (lo, mid)
+    return lo
 
 
 @jit

@@ -1,0 +1,113 @@
+"""Stability-aware domain randomisation of the cable (the fix Sec. 3.1.3 calls for).
+
+Sampled per cable (:func:`sample_params`, seeded), ranges stated in :data:`RANGES`:
+
+* Young's modulus E: log-uniform 10 MPa - 2 GPa (Table 3.1's 12.6-1002.6 MPa and beyond);
+* discretisation n: uniform integer 5-20 masses;
+* cross-section A through the radius: uniform 0.25-3 mm (the 0.5-6 mm cable diameters the
+  thesis's gripper handles, Sec. 1.5);
+* damping k_d: log-uniform 1e-4 - 1e-2 N s/m per mass.
+
+URA's rule (:func:`choose_step`): compute the sample's explicit step bound
+(:func:`~.stability.explicit_step_bound`), take ``dt = safety x bound`` (capped at
+``dt_max``), or switch to the implicit Euler integrator where that step would be below
+``dt_min`` (more than 1e6 explicit steps per simulated second). :func:`evaluate` simulates
+every sample (a short horizon, a small random initial velocity that excites every mode) with
+the thesis's fixed step and with the rule's choice and counts the unstable ones.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .model import CableParams
+from .stability import explicit_step_bound, simulate_explicit
+from .table import implicit_run, initial_state
+
+__all__ = ["RANGES", "Choice", "sample_params", "choose_step", "evaluate"]
+
+RANGES: dict[str, tuple[float, float]] = {
+    "youngs_modulus": (10e6, 2e9),  # [Pa], log-uniform
+    "n": (5, 20),  # [-], integer uniform (inclusive)
+    "radius": (0.25e-3, 3e-3),  # [m], uniform
+    "damping": (1e-4, 1e-2),  # [N s/m], log-uniform
+}
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The rule's decision for one cable: ``integrator`` "explicit" (semi-implicit Euler) or
+    "implicit" (Drake implicit Euler), its step ``dt`` [s], and the explicit bound [s]."""
+
+    integrator: str
+    dt: float
+    bound: float
+
+
+def sample_params(rng: np.random.Generator, base: CableParams,
+                  ranges: dict[str, tuple[float, float]] = RANGES) -> CableParams:
+    """One randomised cable: ``base`` with E, n, radius (A) and k_d drawn from ``ranges``."""
+    lo, hi = ranges["youngs_modulus"]
+    E = math.exp(rng.uniform(math.log(lo), math.log(hi)))
+    n = int(rng.integers(int(ranges["n"][0]), int(ranges["n"][1]) + 1))
+    r = float(rng.uniform(*ranges["radius"]))
+    lo, hi = ranges["damping"]
+    kd = math.exp(rng.uniform(math.log(lo), math.log(hi)))
+    return base.with_(youngs_modulus=E, n=n, radius=r, damping=kd)
+
+
+def choose_step(p: CableParams, safety: float = 0.5, dt_max: float = 1e-3,
+                dt_min: float = 1e-6, implicit_dt: float = 1e-3) -> Choice:
+    """URA's rule (module docstring) for cable ``p`` anchored at one end."""
+    x0, _, idx = initial_state(p)
+    bound = explicit_step_bound(p, x0, idx)
+    dt = min(dt_max, safety * bound)
+    if dt < dt_min:
+        return Choice("implicit", implicit_dt, bound)
+    return Choice("explicit", dt, bound)
+
+
+def _run(p: CableParams, integrator: str, dt: float, horizon: float, seed: int) -> bool:
+    """Stable over ``horizon`` [s] from the table's set-up plus a 1 mm/s random velocity."""
+    x0, _, idx = initial_state(p)
+    if integrator == "implicit":
+        return bool(implicit_run(p, horizon, dt)["stable"])
+    v0 = 1e-3 * np.random.default_rng(seed).standard_normal(x0.shape)
+    v0[idx] = 0.0
+    return simulate_explicit(p, x0, v0, dt, horizon, idx, record_dt=horizon / 10).stable
+
+
+def evaluate(base: CableParams, samples: int = 200, seed: int = 0, thesis_dt: float = 5e-6,
+             horizon: float = 0.02, safety: float = 0.5) -> dict[str, Any]:
+    """Draw ``samples`` cables, simulate each with ``thesis_dt`` and with the rule; returns
+    the fractions unstable (simulated), predicted unstable (bound), and the rule's choices."""
+    rng = np.random.default_rng(seed)
+    thesis_bad = predicted_bad = rule_bad = implicit = 0
+    bounds, rule_dts = [], []
+    for k in range(samples):
+        p = sample_params(rng, base)
+        choice = choose_step(p, safety=safety)
+        bounds.append(choice.bound)
+        predicted_bad += thesis_dt >= choice.bound
+        thesis_bad += not _run(p, "explicit", thesis_dt, horizon, seed + k)
+        rule_bad += not _run(p, choice.integrator, choice.dt, horizon, seed + k)
+        implicit += choice.integrator == "implicit"
+        if choice.integrator == "explicit":
+            rule_dts.append(choice.dt)
+    return {
+        "dr_samples": samples,
+        "dr_unstable_fraction_thesis_step": thesis_bad / samples,
+        "dr_predicted_unstable_fraction_thesis_step": predicted_bad / samples,
+        "dr_unstable_fraction_rule": rule_bad / samples,
+        "dr_rule_implicit_fraction": implicit / samples,
+        "dr_thesis_step_s": thesis_dt,
+        "dr_horizon_s": horizon,
+        "dr_cable_length_m": base.length,
+        "dr_bound_s_min_median_max": [float(np.min(bounds)), float(np.median(bounds)),
+                                      float(np.max(bounds))],
+        "dr_rule_dt_s_median": float(np.median(rule_dts)) if rule_dts else None,
+    }

@@ -1,0 +1,76 @@
+"""Table 3.1 rows and the stability-aware domain randomisation (thesis Sec. 3.1.2-3.1.3)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ura.systems.dlo.model import CableParams
+from ura.systems.dlo.randomization import RANGES, choose_step, evaluate, sample_params
+from ura.systems.dlo.stability import explicit_step_bound
+from ura.systems.dlo.table import (
+    THESIS_ROWS,
+    explicit_row,
+    implicit_run,
+    initial_state,
+    pattern_length_range,
+    row_params,
+)
+
+BASE = CableParams()  # Table 1.3 cable_r2, 0.9 m (systems/dlo/table.py states why)
+
+
+def test_physical_cable_is_far_inside_the_bound_on_every_row() -> None:
+    """URA's prediction for the 0.9 m cable: every row's explicit bound (>= 0.19 ms) is ~40x
+    the thesis's 5 us step, so every explicit row is stable (row 4 differs from the thesis);
+    checked by simulating row 4 (0.05 s: a violated bound diverges within ~1 ms)."""
+    for row in THESIS_ROWS:
+        p = row_params(BASE, row)
+        assert explicit_step_bound(p, initial_state(p)[0], np.array([0])) > 30 * row.dt_s
+    assert explicit_row(BASE, THESIS_ROWS[3], 0.05).stable
+
+
+def test_pattern_length_reproduces_the_thesis_pattern() -> None:
+    """At a cable length inside pattern_length_range the simulated explicit rows follow the
+    thesis: rows 1-3 stable, row 4 unstable (row 5 at 1e-7 s: bound 43x the step, not
+    simulated here: 5e5 steps)."""
+    lo, hi = pattern_length_range(BASE)
+    assert 0.01 < lo < hi < 0.03
+    short = BASE.with_(length=float(np.sqrt(lo * hi)))
+    outcome = [explicit_row(short, row, 0.02).stable for row in THESIS_ROWS[:4]]
+    assert outcome == [True, True, True, False]
+
+
+@pytest.mark.parametrize("row", [THESIS_ROWS[0], THESIS_ROWS[3]])
+def test_implicit_euler_is_stable_and_dissipative(row) -> None:
+    """Drake's implicit Euler (1 ms fixed) on the stiffest and the softest rows: stable, the
+    mechanical energy never above its start, the cable swings down."""
+    p = row_params(BASE, row)
+    run = implicit_run(p, 0.2)
+    rec = run["records"]
+    mech = rec[:, 1:4].sum(axis=1)
+    assert run["stable"]
+    assert np.all(np.diff(mech) <= 1e-9 * abs(mech[0]))  # monotone: implicit Euler dissipates
+    assert rec[-1, 7] < rec[0, 7] - 0.1  # the tip fell
+
+
+def test_rule_bounds_every_sample_and_samples_stay_in_range() -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        p = sample_params(rng, BASE)
+        assert RANGES["youngs_modulus"][0] <= p.youngs_modulus <= RANGES["youngs_modulus"][1]
+        assert RANGES["n"][0] <= p.n <= RANGES["n"][1]
+        c = choose_step(p)
+        assert c.integrator == "implicit" or c.dt <= 0.5 * c.bound * (1 + 1e-9)
+
+
+def test_randomisation_rule_gives_no_unstable_sample() -> None:
+    """On the pattern-length cable (where the thesis's 5 us step fails for part of the
+    samples) the thesis's step is unstable for a good share of 40 samples, URA's rule for
+    none, and the bound predicts the simulated outcome."""
+    lo, hi = pattern_length_range(BASE)
+    r = evaluate(BASE.with_(length=float(np.sqrt(lo * hi))), samples=40, horizon=0.005)
+    assert r["dr_unstable_fraction_thesis_step"] > 0.2
+    assert r["dr_unstable_fraction_rule"] == 0  # a count: exact
+    assert abs(r["dr_unstable_fraction_thesis_step"]
+               - r["dr_predicted_unstable_fraction_thesis_step"]) <= 0.05
