@@ -128,3 +128,21 @@ def test_hose_go_nogo_app_quick():
     assert m["false_go_undersized"] == 0
     assert m["fig_1_22"]["go_tests_passed"] == 2 and m["fig_1_22"]["nogo_tests_passed"] == 2
     assert m["go_pin_mm"] > 1.55  # guard-banded above the lower limit
+
+
+@pytest.mark.parametrize("d_mm, expected", [(1.6, "go"), (1.5, "no_go")])
+def test_go_test_on_the_hardware_station_with_emulated_devices(d_mm, expected):
+    """The same GoNoGoController on the hardware tactile station (serial board + Modbus Hand-E
+    on ptys, LCM wrist), the board's frames sheared by the emulated pin fit, in real time."""
+    from ura.diagrams.hose.hardware import emulated_hose_bench, run_gonogo_hardware
+
+    sc = load_scenario("hose_go_nogo")
+    with emulated_hose_bench(sc, d_mm * 1e-3, "go") as bench:
+        out = run_gonogo_hardware(sc, bench.devices(), before_start=bench.wrist.publish_status,
+                                  on_step=bench.pump)
+    assert out["fault"] is None
+    assert out["decision"] == expected
+    if expected == "go":
+        assert out["s_stop_mm"] > 40.0 and out["C_I_max_mm"] < 0.04
+    else:  # felt after the pin's tip (22 mm), before s_t
+        assert 22.0 < out["s_stop_mm"] < 40.0 and out["C_I_at_stop_mm"] > 0.04
