@@ -144,7 +144,7 @@ def test_a_new_environment_adds_index_map_rows_only(tmp_path) -> None:
 
 
 def test_storage_figures_are_compact() -> None:
-    fig = storage_figures(MapSpec("ur5", 10, 28, 2), voxels=32, batch_voxels=16)
+    fig = storage_figures(MapSpec("ur5", 10, 28, 2), voxels=128)
     n = 6
     # joint values (2 + 2 + 4 n B) + manipulability (4 B) + B-tree/page overhead per solution
     assert 4 * n + 8 <= fig["sqlite_bytes_per_solution"] <= 4 * n + 8 + 24

@@ -24,10 +24,17 @@ import numpy as np
 from .db import KINEMATIC, MapRecord, Store, open_store
 from .spec import CapmapInputError, MapSpec
 
-__all__ = ["SCENES", "BuildReport", "build_map", "collision_evaluation_name", "make_collision",
-           "plan_batches"]
+__all__ = ["SCENES", "BuildReport", "build_map", "collision_evaluation_name",
+           "default_batch_voxels", "make_collision", "plan_batches"]
 
-DEFAULT_BATCH_VOXELS = 64  # ~64 x P poses per transaction: a few hundred kB of blobs
+POSES_PER_BATCH = 65536  # default batch: ~6.5e4 poses (~1e5 solutions, ~3 MB of rows)
+
+
+def default_batch_voxels(spec: MapSpec) -> int:
+    """Voxels per batch so that a batch holds ~POSES_PER_BATCH poses (8..4096 voxels): the
+    IK kernels' per-call overhead (~0.07 s per call on this loaded 2-core machine, measured)
+    amortises, one transaction stays a few MB, and a killed build loses < 1 batch."""
+    return int(np.clip(POSES_PER_BATCH // spec.poses_per_voxel, 8, 4096))
 
 
 @dataclass
@@ -149,7 +156,7 @@ def build_map(db: str | Path | Store, spec: MapSpec, *, collision: str | None = 
         raise CapmapInputError(f"--workers must be a positive integer, got {workers}")
     env = make_collision(spec, collision)  # a bad scene fails before anything is written
     store = db if isinstance(db, Store) else open_store(db, create=True)
-    m = store.ensure_map(spec, batch_voxels or DEFAULT_BATCH_VOXELS, dof=spec.kinematics.n,
+    m = store.ensure_map(spec, batch_voxels or default_batch_voxels(spec), dof=spec.kinematics.n,
                          allow_other_maps=allow_other_maps)
     name = collision_evaluation_name(collision)
     with store.build_lock(m, wait=wait):

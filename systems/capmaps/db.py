@@ -572,13 +572,15 @@ def _has_tables(engine: Engine) -> bool:
     return "capmap" in inspect(engine).get_table_names()
 
 
-def storage_figures(spec: MapSpec, voxels: int = 64, batch_voxels: int = 16) -> dict[str, float]:
+def storage_figures(spec: MapSpec, voxels: int = 256) -> dict[str, float]:
     """Bytes per pose and per solution of a quick SQLite build of ``voxels`` voxels of
-    ``spec`` (the reachable ones are the ones that count), and the build's time with writes.
+    ``spec`` drawn uniformly over the grid (seeded), and that build's time with the writes.
 
-    Returns ``sqlite_bytes_per_pose`` (file size / poses stored), ``sqlite_bytes_per_solution``
-    (file size of the joint values + index map / solutions), ``build_seconds_with_writes``,
-    ``voxels``, ``poses``, ``solutions``.
+    Returns ``sqlite_bytes_per_pose`` (file size / poses stored: all tables, indices and page
+    slack included), ``sqlite_bytes_per_solution`` (bytes of the joint_values + index_map
+    tables and their indices / solutions; SQLite's dbstat), ``build_seconds_with_writes``,
+    ``voxels``, ``poses``, ``solutions``, ``poses_per_second`` (the quick build's, writes
+    included).
     """
     import tempfile
 
@@ -587,8 +589,10 @@ def storage_figures(spec: MapSpec, voxels: int = 64, batch_voxels: int = 16) -> 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "figures.sqlite"
         t0 = time.perf_counter()
-        report = build_map(path, spec, batch_voxels=batch_voxels, progress=False,
-                           voxel_ids=_central_voxels(spec, voxels))
+        ids = _sample_voxels(spec, voxels)
+        # batches of the grid's consecutive ids holding ~64 of the sampled voxels each
+        per_batch = int(np.ceil(spec.n_voxels * min(64, len(ids)) / max(len(ids), 1)))
+        report = build_map(path, spec, batch_voxels=per_batch, progress=False, voxel_ids=ids)
         seconds = time.perf_counter() - t0
         store = open_store(path)
         with store.engine.connect() as conn:
@@ -601,16 +605,14 @@ def storage_figures(spec: MapSpec, voxels: int = 64, batch_voxels: int = 16) -> 
     return {"sqlite_bytes_per_pose": size / max(poses, 1),
             "sqlite_bytes_per_solution": sol_bytes / max(report.solutions, 1),
             "build_seconds_with_writes": seconds, "voxels": report.voxels, "poses": poses,
-            "solutions": report.solutions}
+            "solutions": report.solutions, "poses_per_second": poses / max(seconds, 1e-9)}
 
 
-def _central_voxels(spec: MapSpec, n: int) -> np.ndarray:
-    """The ``n`` voxels nearest the base's shoulder height (mostly reachable ones)."""
-    from .spec import voxel_centers
-
-    c = voxel_centers(spec)
-    d = np.linalg.norm(c - np.array([0.3, 0.0, 0.3]), axis=1)
-    return np.sort(np.argsort(d, kind="stable")[:n])
+def _sample_voxels(spec: MapSpec, n: int) -> np.ndarray:
+    """``n`` voxel ids drawn uniformly without replacement (seeded: the same every time), so
+    the figures carry the map's own mix of reachable and unreachable voxels."""
+    n = min(int(n), spec.n_voxels)
+    return np.sort(np.random.default_rng(0).choice(spec.n_voxels, size=n, replace=False))
 
 
 def _sqlite_table_bytes(conn: Connection) -> dict[str, int]:
