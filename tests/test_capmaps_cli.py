@@ -187,3 +187,12 @@ def test_the_panda_builds_queries_and_places(tmp_path, capsys) -> None:
     assert main(["capmap", "build", "--robot", "ur5", "--resolution", "5", "--directions",
                  "8", "--rolls", "1", "--no-progress", "--db", db]) == 2
     assert "built for another map" in capsys.readouterr().err
+
+
+def test_an_unknown_collision_scene_is_exit_2_before_the_database_exists(tmp_path,
+                                                                          capsys) -> None:
+    db = tmp_path / "new.sqlite"
+    assert main([*BUILD, "--db", str(db), "--collision", "no_such_scene"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown collision scene 'no_such_scene'" in err and "self, wall" in err
+    assert not db.exists()
