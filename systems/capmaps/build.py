@@ -173,7 +173,9 @@ def build_map(db: str | Path | Store, spec: MapSpec, *, collision: str | None = 
         report = BuildReport(m.id, m.fingerprint, name, n_batches, 0, n_batches - len(todo),
                              mode=mode_name(workers, ray_address))
         bar = _progress(len(todo), progress, f"capmap {spec.robot} r={spec.resolution}")
-        for b, vb, seconds in evaluate_batches(spec, todo, collision, env, workers=workers,
+        # Ray workers rebuild the scene: hand them a file scene by its absolute path
+        scene = str(Path(collision).resolve()) if collision not in (None, *SCENES) else collision
+        for b, vb, seconds in evaluate_batches(spec, todo, scene, env, workers=workers,
                                                ray_address=ray_address):
             store.write_batch(m, eid, b, vb, have_geometry=geometry, seconds=seconds)
             report.batches_written += 1
