@@ -177,3 +177,18 @@ def test_unreadable_file_is_one_clear_error(tmp_path) -> None:
         load_harness_config(bad)
     with pytest.raises(HarnessConfigError, match="cannot read"):
         load_harness_config(tmp_path / "missing.yaml")
+
+
+def test_taping_reference_comes_down_onto_the_gun_frame(example, plans) -> None:
+    """The auxiliary arm's tool z points into the clip (down, tilted by x_rot) and the gun
+    approaches from above the clip, never through the bench."""
+    up = example.bench.rotation()[:, 2]
+    for plan in (p for p in plans if p.op.op == "tape"):
+        T = taping_frame(example, plan.op)
+        t, s = _samples(plan)
+        z_tool = quat_rotate(s.q, np.array([0.0, 0.0, 1.0]))
+        cos_tilt = math.cos(math.radians(plan.op.x_rot_deg))
+        assert np.allclose(z_tool @ up, -cos_tilt, atol=1e-9)
+        assert np.all(s.p @ up >= T[:3, 3] @ up - 1e-9)  # never below the gun frame
+        k = np.argmin(np.linalg.norm(s.p - T[:3, 3], axis=1))
+        assert np.linalg.norm(s.p[k] - T[:3, 3]) < 1e-6  # reaches it

@@ -25,7 +25,9 @@ approach), x along the motion on the bench (the wire's direction while routing).
 * ``push`` (Sec. 1.2.5): a vertical line at the chosen side of the clip, from above to
   ``PUSH_DEPTH`` below the clip frame (beyond the retention tab).
 * ``tape`` (Sec. 1.2.5): the taping gun frame = clip frame x Trans(dx, 0, dz) x RotX(x_rot),
-  approached along its own -z, for the auxiliary arm.
+  for the auxiliary arm; the TCP reference is that frame turned by pi about x (tool z into the
+  clip, like the other operations), coming down onto it along the frame's z from
+  ``APPROACH_HEIGHT`` away.
 
 Every refusal is a :class:`HarnessPlanError` naming the operation (``sequence[k]``) and the
 clip, via or branch concerned. Pure numpy / scipy, no Drake.
@@ -358,8 +360,12 @@ def taping_frame(cfg: HarnessConfig, op: Operation) -> np.ndarray:
 
 def _tape(cfg: HarnessConfig, op: Operation, t: float):
     T = taping_frame(cfg, op)
-    back = T[:3, 3] - T[:3, 2] * APPROACH_HEIGHT  # approach along the gun's own -z
-    b = _Builder(t, back, T[:3, :3])
+    # Sigma_t's z is the clip's opening (up, tilted by x_rot); the gun works along -z of
+    # Sigma_t, so the tool frame is Sigma_t turned by pi about x (tool z down into the clip,
+    # as for the other operations) and the approach comes down from above along Sigma_t's z.
+    R_tool = T[:3, :3] @ np.diag([1.0, -1.0, -1.0])
+    back = T[:3, 3] + T[:3, 2] * APPROACH_HEIGHT
+    b = _Builder(t, back, R_tool)
     b.move(T[:3, 3])
     b.move(back)
     return b.trajectory(), {"clip": op.clip, "tape_frame": T.tolist()}
