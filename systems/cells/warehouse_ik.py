@@ -5,8 +5,9 @@ z axis (2FG7 body + adapter + the 126 deg fingers, Sec. 1.5.2: assumed 0.20 m). 
 points down (flange z = -world z) with the fingertip pairs, 55 mm apart, along world x (the
 cable's axis in the clips). :func:`solve_tcp_ik` gives joint configurations for TCP
 positions (Drake's InverseKinematics, each solve seeded with the previous answer and pulled
-towards it, so a chain of targets stays on one IK branch); :class:`TcpPosition` is the
-forward kinematics as a system (measured joints in, TCP position out).
+towards it, so a chain of targets stays on one IK branch; every joint within +-pi);
+:class:`TcpPosition` is the forward kinematics as a system (measured joints in, TCP
+position out).
 """
 
 from __future__ import annotations
@@ -88,6 +89,10 @@ def _solve_one(plant: MultibodyPlant, flange, p: np.ndarray, seed: np.ndarray,
     ik.AddOrientationConstraint(flange, RigidTransform().rotation(), plant.world_frame(),
                                 R_WT, angle_tol)
     prog = ik.get_mutable_prog()
+    # one turn either way at most (UR joints allow two; drivers and emulators often one)
+    lower = np.maximum(plant.GetPositionLowerLimits(), -np.pi)
+    upper = np.minimum(plant.GetPositionUpperLimits(), np.pi)
+    prog.AddBoundingBoxConstraint(lower, upper, q)
     prog.AddQuadraticErrorCost(np.eye(q.size), q_near, q)
     prog.SetInitialGuess(q, seed)
     result = Solve(prog)

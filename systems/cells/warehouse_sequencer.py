@@ -231,8 +231,11 @@ class WarehouseSequencer(LeafSystem):
                 return st  # let the arm settle above the clips before the insertion
         if name == "b_down":
             if op.insert and not st.snapped:
-                if elapsed < self._duration(st.phase) + self.timing.settle:
-                    return st  # the arm lags its reference: wait for the snap
+                late = elapsed - self._duration(st.phase)
+                error = np.abs(np.asarray(self._q.Eval(context)) - op.b).max()
+                if late < self.timing.settle or (error > self.timing.reach_tol
+                                                 and late < self.timing.reach_timeout):
+                    return st  # the arm lags its reference: wait for it and the snap
                 return self._go(st, "back_out", t, flagged=st.flagged + 1)
             return self._go(st, "release", t)
         if name == "back_out":
