@@ -49,6 +49,10 @@ REQUIRED: dict[str, list[str]] = {
     "clips": ["angles.48.mean_force_N", "angles.65.success_rate", "angles.77_7.misalignment_rate"],
     "real2sim": ["de_seconds", "de_torque_rmse", "regressor_seconds", "regressor_torque_rmse",
                  "noise_torque_std", "twin_seconds_to_rho", "twin_velocity_mae"],
+    "capmap": ["reach_poses_per_s", "reach_seconds_3e7", "manip_seconds_3e7",
+               "collision_seconds_3e7", "numpy_baseline_poses_per_s", "speedup_vs_numpy",
+               "thesis_seconds.reach", "thesis_seconds.manip", "thesis_seconds.collision",
+               "peak_rss_mb", "sqlite_bytes_per_pose"],
 }
 
 
