@@ -111,14 +111,14 @@ def explicit_step_bound(p: CableParams, x0: np.ndarray | None = None,
     if method == "modal":
         return modal
     # bracket: the formula with the largest damping rate (below), the undamped 2 / omega_max
-    # (above; grown while still stable), then bisection to 1e-3 relative
+    # (above; grown while still stable), then bisection to 1 % (the rules use half of it)
     g_max = float(rates.max())
     lo, hi = (math.sqrt(g_max**2 + 4.0 * lam) - g_max) / lam, 2.0 / math.sqrt(lam)
     if _spectral_radius(A, rates, lo) > 1.0 + 1e-9:
         lo = 0.0
     while _spectral_radius(A, rates, hi) <= 1.0 + 1e-9:
         lo, hi = hi, 1.5 * hi
-    while hi - lo > 1e-3 * hi:
+    while hi - lo > 1e-2 * hi:
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if _spectral_radius(A, rates, mid) <= 1.0 + 1e-9 else (lo, mid)
     return lo

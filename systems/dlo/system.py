@@ -15,6 +15,8 @@ fixed in the world or is a point of a plant body. With body anchors the system h
 ``applied_spatial_force`` input) applies the reaction to those bodies (the gripper feels the
 cable).
 
+The cable's scalars are a numeric parameter of the context (:meth:`CableSystem.set_params`).
+
 Outputs: ``points`` (3n) [m], ``velocities`` (3n) [m/s], ``energy`` (5) = [kinetic, elastic,
 gravity (z = 0 datum), dissipated, total] [J] (total = the sum: constant without input),
 ``spatial_forces``.
@@ -65,6 +67,9 @@ class CableSystem(LeafSystem):
         self._x0 = x0.copy()
         init = np.concatenate([x0.reshape(-1), np.zeros(3 * n), [0.0]])
         self.DeclareContinuousState(BasicVector(init), 3 * n, 3 * n, 1)
+        # the cable's scalars (params_arrays) as a numeric parameter: set_params changes the
+        # cable of one context (domain randomisation) without rebuilding the diagram
+        self.DeclareNumericParameter(BasicVector(self._pa))
         if self._body:
             self._poses = self.DeclareAbstractInputPort(
                 "body_poses", AbstractValue.Make([RigidTransform()]))
@@ -108,20 +113,30 @@ class CableSystem(LeafSystem):
         """(k, 3) [m] anchor points in the world."""
         return self._anchors(context)[0]
 
+    def _params(self, context: Context) -> np.ndarray:
+        return np.array(context.get_numeric_parameter(0).get_value())
+
+    def set_params(self, context: Context, params: CableParams) -> None:
+        """Use ``params`` (same n) in ``context``."""
+        if params.n != self.params.n:
+            raise ValueError(f"CableSystem has n = {self.params.n} masses, got {params.n}")
+        context.get_mutable_numeric_parameter(0).SetFromVector(params_arrays(params))
+
     def _forces(self, context: Context) -> tuple[np.ndarray, float, np.ndarray]:
         x, v, _ = self._split(context)
         ap, av = self._anchors(context)
         f = np.empty_like(x)
         fa = np.zeros_like(ap)
-        p = forces_into(x, v, self._pa, self._idx, ap, av, f, fa)
+        p = forces_into(x, v, self._params(context), self._idx, ap, av, f, fa)
         return f, p, fa
 
     # ------------------------------------------------------------------ framework
     def DoCalcTimeDerivatives(self, context: Context, derivatives) -> None:  # noqa: N802
         x, v, _ = self._split(context)
         f, p, _ = self._forces(context)
+        m = context.get_numeric_parameter(0).GetAtIndex(0)
         derivatives.get_mutable_vector().SetFromVector(
-            np.concatenate([v.reshape(-1), (f / self.params.mass).reshape(-1), [p]]))
+            np.concatenate([v.reshape(-1), (f / m).reshape(-1), [p]]))
 
     def _calc_points(self, context: Context, out: BasicVector) -> None:
         out.SetFromVector(self._split(context)[0].reshape(-1))
@@ -132,7 +147,7 @@ class CableSystem(LeafSystem):
     def _calc_energy(self, context: Context, out: BasicVector) -> None:
         x, v, diss = self._split(context)
         ap, _ = self._anchors(context)
-        kin, el, grav = energies(x, v, self._pa, self._idx, ap)
+        kin, el, grav = energies(x, v, self._params(context), self._idx, ap)
         out.SetFromVector([kin, el, grav, diss, kin + el + grav + diss])
 
     def _calc_spatial_forces(self, context: Context, out: AbstractValue) -> None:

@@ -120,7 +120,7 @@ def _critical_length(base: CableParams, row: TableRow) -> float:
         p = row_params(base, row).with_(length=L)
         return explicit_step_bound(p, initial_state(p)[0], np.array([0])) - row.dt_s
 
-    for _ in range(60):
+    for _ in range(30):  # log(1e5) / 2^30: far below the bound's 1 %
         mid = math.sqrt(lo * hi)
         lo, hi = (mid, hi) if margin(mid) < 0 else (lo, mid)
     return math.sqrt(lo * hi)

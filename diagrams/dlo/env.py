@@ -1,0 +1,234 @@
+"""Gymnasium environment: a Panda deposits a cable along a target path on a plate (Sec. 3.1.2).
+
+The diagram: the arms station of scenario ``panda_ee_limits`` (its Panda, velocity control,
+simulated plant at 1 ms), a task-priority controller with one end-effector task whose
+reference comes from ports (:class:`~ura.systems.tp.EndEffectorTask` ``"port"``), and a
+:class:`~ura.systems.dlo.system.CableSystem` whose first mass is attached to the Panda's end
+effector (pose and twist from the measured joint state through the kinematics,
+:class:`EePose`). The station exports no ``applied_spatial_force`` input, so here the arm does
+not feel the cable (0.05 kg on a 3 kg payload arm); the two-way coupling is shown with a
+plant body in ``tests/test_dlo_system.py``.
+
+* action (3,) in [-1, 1]: the end effector's linear velocity / ``max_speed`` [m/s]; the
+  reference pose integrates it (kept in a box above the plate), orientation held;
+* observation (3n + 14,) float32: cable points [m], Panda q [rad], qdot [rad/s];
+* reward: minus the mean horizontal distance of the masses to the target segment minus their
+  mean height above the plate [m];
+* reset(seed): a cable drawn by :func:`ura.systems.dlo.randomization.sample_params` (E, A, k_d
+  from :data:`ENV_RANGES`, n fixed: the observation's size), integrated as the stability rule
+  says (semi-explicit Euler at 0.5 x bound, or implicit Euler at 1 ms where that step is below
+  ``dt_min``), laid as an L from the end effector down to the plate and along it.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.math import SpatialVelocity
+from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
+
+from ura.systems.dlo.model import CableParams
+from ura.systems.dlo.randomization import choose_step, sample_params
+from ura.systems.dlo.system import Attachment, CableSystem
+from ura.systems.tp import EndEffectorGains, EndEffectorTask, SolverParams, TaskStack
+from ura.systems.tp.controller import ControllerParams, TaskPriorityController, connect_to_station
+from ura.systems.tp.kinematics import DrakeKinematics
+
+from ..arms.station import make_station
+from ..scenario import load_scenario
+
+__all__ = ["ENV_RANGES", "EePose", "DloDepositionEnv"]
+
+ENV_RANGES: dict[str, tuple[float, float]] = {
+    "youngs_modulus": (5e6, 200e6),  # [Pa] log-uniform: soft to medium cables
+    "n": (10, 10),  # fixed: the observation's size
+    "radius": (1e-3, 3e-3),  # [m]
+    "damping": (1e-4, 1e-2),  # [N s/m] log-uniform
+}
+
+
+class EePose(LeafSystem):
+    """Robot state [q; v] -> ``body_poses`` [X_WE] and ``body_spatial_velocities`` [V_WE] of its
+    end effector (one-element lists, CableSystem's inputs with body index 0). The kinematics'
+    plant context is scratch space, fully overwritten on every call (no state kept)."""
+
+    def __init__(self, kin: DrakeKinematics, robot: str) -> None:
+        super().__init__()
+        self._kin, self._robot, self._n = kin, robot, kin.n_q
+        self._state = self.DeclareVectorInputPort("state", 2 * kin.n_q)
+        self.DeclareAbstractOutputPort("body_poses", lambda: AbstractValue.Make([RigidTransform()]),
+                                       self._calc_pose)
+        self.DeclareAbstractOutputPort(
+            "body_spatial_velocities", lambda: AbstractValue.Make([SpatialVelocity()]),
+            self._calc_velocity)
+
+    def _frame(self, context: Context) -> tuple[Any, np.ndarray]:
+        x = self._state.Eval(context)
+        st = self._kin.state(x[: self._n], frames=[self._robot])
+        return st.frames[self._robot], x[self._n:]
+
+    def _calc_pose(self, context: Context, out: AbstractValue) -> None:
+        fk, _ = self._frame(context)
+        q = fk.q_WF
+        from pydrake.common.eigen_geometry import Quaternion
+
+        out.set_value([RigidTransform(RotationMatrix(Quaternion(q)), fk.p_WF)])
+
+    def _calc_velocity(self, context: Context, out: AbstractValue) -> None:
+        fk, qd = self._frame(context)
+        V = fk.J_q @ qd  # [v; w]
+        out.set_value([SpatialVelocity(V[3:], V[:3])])
+
+
+class _Reference(LeafSystem):
+    """The EE task's reference ports from a vector parameter [p (3), q (4), V (6)]."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.DeclareNumericParameter(BasicVector(np.r_[np.zeros(3), 1.0, np.zeros(9)]))
+        for name, sl in (("p_WE", slice(0, 3)), ("q_WE", slice(3, 7)), ("V_WE", slice(7, 13))):
+            self.DeclareVectorOutputPort(
+                name, sl.stop - sl.start,
+                lambda c, o, sl=sl: o.SetFromVector(c.get_numeric_parameter(0).get_value()[sl]))
+
+
+@dc.dataclass
+class EnvConfig:
+    """Settings (SI): cable length, plate height, env step, episode length, EE speed limit,
+    target segment end points (x, y) on the plate, the reference's box."""
+
+    length: float = 0.6
+    plate_z: float = 0.0
+    env_dt: float = 0.05
+    max_steps: int = 60
+    max_speed: float = 0.2
+    target: tuple[tuple[float, float], tuple[float, float]] = ((0.55, -0.25), (0.55, 0.25))
+    box_lo: tuple[float, float, float] = (0.25, -0.4, 0.08)
+    box_hi: tuple[float, float, float] = (0.75, 0.45, 0.8)
+    dt_min: float = 2e-4  # explicit steps below this -> implicit Euler (cost)
+
+
+class DloDepositionEnv(gym.Env):
+    """Cable deposition (module docstring)."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, config: EnvConfig | None = None) -> None:
+        super().__init__()
+        self.cfg = cfg = config or EnvConfig()
+        self.base = CableParams(length=cfg.length, plate_z=cfg.plate_z)
+        n = self.base.n
+        scenario = load_scenario("panda_ee_limits")
+        builder = DiagramBuilder()
+        station = builder.AddNamedSystem("station", make_station(scenario))
+        kin = DrakeKinematics.from_station(station, ["panda"])
+        task = EndEffectorTask("ee", ["panda"], ["port"], EndEffectorGains(kp=5.0, kr=5.0))
+        limits = kin.velocity_limits()
+        ctrl = builder.AddNamedSystem("tp", TaskPriorityController(
+            kin, TaskStack([[task]], SolverParams(velocity_limits=list(limits))),
+            ControllerParams(period=1e-3, input_kind="state")))
+        connect_to_station(builder, station, ctrl)
+        ref = builder.AddNamedSystem("reference", _Reference())
+        for name in ("p_WE", "q_WE", "V_WE"):
+            builder.Connect(ref.GetOutputPort(name), ctrl.GetInputPort(f"ee.panda.{name}"))
+        ee = builder.AddNamedSystem("ee_pose", EePose(DrakeKinematics.from_station(
+            station, ["panda"]), "panda"))
+        builder.Connect(station.GetOutputPort("panda.state_estimated"), ee.get_input_port())
+        cable = builder.AddNamedSystem("cable", CableSystem(self.base, None, [Attachment(0, 0)]))
+        builder.Connect(ee.GetOutputPort("body_poses"), cable.GetInputPort("body_poses"))
+        builder.Connect(ee.GetOutputPort("body_spatial_velocities"),
+                        cable.GetInputPort("body_spatial_velocities"))
+        self.diagram = builder.Build()
+        self._station, self._cable, self._ref, self._ee = station, cable, ref, ee
+        self._sim = Simulator(self.diagram)
+        self._default = self.diagram.CreateDefaultContext()
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (3 * n + 14,), np.float32)
+        self.choice = None
+        self.params = self.base
+        self._steps = 0
+
+    # ------------------------------------------------------------------ helpers
+    def _ctx(self, system: LeafSystem) -> Context:
+        return system.GetMyMutableContextFromRoot(self._sim.get_mutable_context())
+
+    def _ee_pose(self) -> RigidTransform:
+        return self._ee.GetOutputPort("body_poses").Eval(self._ctx(self._ee))[0]
+
+    def _obs(self) -> np.ndarray:
+        pts = self._cable.GetOutputPort("points").Eval(self._ctx(self._cable))
+        x = self._station.GetOutputPort("panda.state_estimated").Eval(
+            self._station.GetMyContextFromRoot(self._sim.get_context()))
+        return np.concatenate([pts, x]).astype(np.float32)
+
+    def _reward(self, obs: np.ndarray) -> float:
+        pts = obs[: 3 * self.base.n].reshape(-1, 3).astype(float)
+        a, b = (np.asarray(v, float) for v in self.cfg.target)
+        d = b - a
+        s = np.clip((pts[:, :2] - a) @ d / (d @ d), 0.0, 1.0)
+        dist = np.linalg.norm(pts[:, :2] - (a + s[:, None] * d), axis=1)
+        height = np.maximum(0.0, pts[:, 2] - (self.cfg.plate_z + self.params.radius))
+        return -float(dist.mean() + height.mean())
+
+    def _lay_cable(self, p_we: np.ndarray) -> np.ndarray:
+        """(n, 3): from the EE straight down to the plate, then along +x on it."""
+        p, n = self.params, self.params.n
+        z0 = self.cfg.plate_z + p.radius
+        drop = max(0.0, p_we[2] - z0)
+        s = np.arange(n) * p.segment_length
+        pts = np.tile(p_we, (n, 1))
+        down = s <= drop
+        pts[down, 2] = p_we[2] - s[down]
+        pts[~down, 2] = z0
+        pts[~down, 0] = p_we[0] + (s[~down] - drop)
+        return pts
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None
+              ) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.params = sample_params(self.np_random, self.base, ENV_RANGES)
+        self.choice = choose_step(self.params, dt_min=self.cfg.dt_min)
+        ctx = self._sim.get_mutable_context()
+        ctx.SetTimeStateAndParametersFrom(self._default)
+        self._cable.set_params(self._ctx(self._cable), self.params)
+        X = self._ee_pose()
+        ref = np.r_[X.translation(), X.rotation().ToQuaternion().wxyz(), np.zeros(6)]
+        self._ctx(self._ref).get_mutable_numeric_parameter(0).SetFromVector(ref)
+        self._cable.set_positions(self._ctx(self._cable), self._lay_cable(X.translation()))
+        scheme = "semi_explicit_euler" if self.choice.integrator == "explicit" else (
+            "implicit_euler")
+        integ = ResetIntegratorFromFlags(self._sim, scheme, self.choice.dt)
+        if scheme == "implicit_euler":
+            integ.set_fixed_step_mode(True)
+        self._sim.Initialize()
+        self._steps = 0
+        obs = self._obs()
+        return obs, {"E_Pa": self.params.youngs_modulus, "radius_m": self.params.radius,
+                     "k_d": self.params.damping, "integrator": self.choice.integrator,
+                     "dt_s": self.choice.dt, "bound_s": self.choice.bound}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
+        a = np.clip(np.asarray(action, float), -1.0, 1.0) * self.cfg.max_speed
+        pctx = self._ctx(self._ref).get_mutable_numeric_parameter(0)
+        ref = np.array(pctx.get_value())
+        p = np.clip(ref[:3] + a * self.cfg.env_dt, self.cfg.box_lo, self.cfg.box_hi)
+        v = (p - ref[:3]) / self.cfg.env_dt
+        ref[:3], ref[7:10], ref[10:13] = p, 0.0, v
+        pctx.SetFromVector(ref)
+        t = self._sim.get_context().get_time() + self.cfg.env_dt
+        self._sim.AdvanceTo(t)
+        self._steps += 1
+        obs = self._obs()
+        terminated = not bool(np.all(np.isfinite(obs)))
+        if terminated:
+            obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
+        reward = -10.0 if terminated else self._reward(obs)
+        truncated = self._steps >= self.cfg.max_steps
+        return obs, reward, terminated, truncated, {}
