@@ -21,6 +21,7 @@ BENCHMARKS: dict[str, str] = {
     "capmap": "ura.benchmarks.capmap",
     "clips": "ura.benchmarks.clips",
     "real2sim": "ura.benchmarks.real2sim",
+    "dlo": "ura.benchmarks.dlo",
 }
 
 
