@@ -22,18 +22,21 @@ _TWO_PI = 2.0 * math.pi
 CHUNK = 512  # poses per parallel work item
 
 
-@nb.njit(cache=True, inline="always")
-def _wrap(a: float) -> float:
-    """a wrapped to [-pi, pi)."""
-    return a - _TWO_PI * math.floor((a + _PI) / _TWO_PI)
-
-
 @nb.njit(cache=True)
 def ur_fk_dh(q, dh, out):
     """DH forward kinematics (standard DH, alpha = pi/2, 0, 0, pi/2, -pi/2, 0) into out (12,).
 
     out = rotation (row-major, 9) then translation (3) of DH frame 6 in DH frame 0.
     """
+    cs = np.empty((6, 2))
+    for i in range(6):
+        cs[i, 0], cs[i, 1] = math.cos(q[i]), math.sin(q[i])
+    ur_fk_dh_cs(cs, dh, out)
+
+
+@nb.njit(cache=True)
+def ur_fk_dh_cs(cs, dh, out):
+    """:func:`ur_fk_dh` from the joints' (cos, sin) pairs cs (6, 2) (no trigonometry)."""
     d = (dh[0], 0.0, 0.0, dh[3], dh[4], dh[5])
     a = (0.0, dh[1], dh[2], 0.0, 0.0, 0.0)
     sa = (1.0, 0.0, 0.0, 1.0, -1.0, 0.0)
@@ -42,7 +45,7 @@ def ur_fk_dh(q, dh, out):
     m10, m11, m12, m13 = 0.0, 1.0, 0.0, 0.0
     m20, m21, m22, m23 = 0.0, 0.0, 1.0, 0.0
     for i in range(6):
-        ct, st = math.cos(q[i]), math.sin(q[i])
+        ct, st = cs[i, 0], cs[i, 1]
         # A = [[ct, -st ca, st sa, a ct], [st, ct ca, -ct sa, a st], [0, sa, ca, d]]
         b00, b01, b02, b03 = ct, -st * ca[i], st * sa[i], a[i] * ct
         b10, b11, b12, b13 = st, ct * ca[i], -ct * sa[i], a[i] * st
@@ -89,15 +92,31 @@ def to_dh(rot, c, prm, t, off):
 
 
 @nb.njit(cache=True)
-def ur_ik_dh(t, prm, q, ok, fk):
+def limits_trivial(prm):
+    """True when every joint's limits contain [-pi, pi]: principal angles always pass."""
+    for j in range(6):
+        if prm[6 + j] > -_PI or prm[12 + j] < _PI:
+            return False
+    return True
+
+
+@nb.njit(cache=True)
+def ur_ik_dh(t, prm, q, ok, fk, cs, need_q):
     """All 8 branches for one DH target t (12,): q (8, 6) [rad], ok (8,) bool; returns #ok.
 
     Branch id b = 4 s + 2 w + e: shoulder s (theta1 = psi + phi + pi/2 for s = 0, psi - phi
     + pi/2 for s = 1), wrist w (theta5 = +acos for w = 0, -acos for w = 1), elbow e
-    (theta3 = +acos for e = 0, -acos for e = 1). ``fk`` is (12,) scratch.
+    (theta3 = +acos for e = 0, -acos for e = 1). ``fk`` (12,) and ``cs`` (6, 2) are scratch.
+
+    The branches are solved as (cos, sin) pairs, with square roots and complex products
+    only (theta2 = arg(X + iY) - arg(a2 + a3 c3 + i a3 s3), theta4 = theta234 - theta2 -
+    theta3); the angles, in (-pi, pi], are taken with atan2 only when ``need_q`` (q is
+    written) or when some joint's limits are narrower than [-pi, pi] (the limit test needs
+    them). The residual check's FK uses the pairs directly.
     """
     d1, a2, a3, d4, d5, d6 = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5]
     eps_w, eps_s, eps_r = prm[42], prm[43], prm[44]
+    angles = need_q or not limits_trivial(prm)
     r00, r01, r02 = t[0], t[1], t[2]
     r10, r11, r12 = t[3], t[4], t[5]
     r20, r21, r22 = t[6], t[7], t[8]
@@ -109,24 +128,30 @@ def ur_ik_dh(t, prm, q, ok, fk):
     rxy2 = p5x * p5x + p5y * p5y
     if rxy2 < eps_s * eps_s or rxy2 < d4 * d4:
         return 0  # shoulder singularity or geometric invalidity (|d4| > |p5_xy|)
-    psi = math.atan2(p5y, p5x)
-    phi = math.acos(d4 / math.sqrt(rxy2))
+    rxy = math.sqrt(rxy2)
+    cps, sps = p5x / rxy, p5y / rxy  # e^{i psi}
+    cph = d4 / rxy
+    sph = math.sqrt(max(0.0, 1.0 - cph * cph))  # e^{i phi}, phi in [0, pi]
     count = 0
     for s in range(2):
-        th1 = _wrap(psi + phi + 0.5 * _PI if s == 0 else psi - phi + 0.5 * _PI)
-        c1, s1 = math.cos(th1), math.sin(th1)
-        c5v = (px * s1 - py * c1 - d4) / d6
-        if c5v > 1.0 or c5v < -1.0:
+        sg = 1.0 if s == 0 else -1.0
+        zr, zi = cps * cph - sg * sps * sph, sps * cph + sg * cps * sph  # e^{i (psi +- phi)}
+        c1, s1 = -zi, zr  # theta1 = psi +- phi + pi/2
+        c5 = (px * s1 - py * c1 - d4) / d6
+        if c5 > 1.0 or c5 < -1.0:
             continue
-        a5 = math.acos(c5v)
+        s5a = math.sqrt(max(0.0, 1.0 - c5 * c5))
+        if s5a < eps_w:
+            continue  # wrist singularity: theta6 undetermined (numerical-stability rejection)
+        A6, B6 = -r01 * s1 + r11 * c1, r00 * s1 - r10 * c1  # s5 (sin theta6, cos theta6)
+        n6 = math.sqrt(A6 * A6 + B6 * B6)
+        if n6 < eps_w:
+            continue
         for w in range(2):
-            th5 = a5 if w == 0 else -a5
-            s5 = math.sin(th5)
-            c5 = c5v
-            if abs(s5) < eps_w:
-                continue  # wrist singularity: theta6 undetermined (numerical-stability rejection)
-            th6 = math.atan2((-r01 * s1 + r11 * c1) / s5, (r00 * s1 - r10 * c1) / s5)
-            c6, s6 = math.cos(th6), math.sin(th6)
+            s5 = s5a if w == 0 else -s5a
+            c6, s6 = B6 / n6, A6 / n6
+            if w == 1:
+                c6, s6 = -c6, -s6
             # origin and x axis of DH frame 4 in frame 0, then in frame 1
             wx = px - d6 * r02 + d5 * (s6 * r00 + c6 * r01)
             wy = py - d6 * r12 + d5 * (s6 * r10 + c6 * r11)
@@ -135,26 +160,38 @@ def ur_ik_dh(t, prm, q, ok, fk):
             vy = c5 * (c6 * r10 - s6 * r11) - s5 * r12
             vz = c5 * (c6 * r20 - s6 * r21) - s5 * r22
             X, Y = c1 * wx + s1 * wy, wz
-            th234 = math.atan2(vz, c1 * vx + s1 * vy)
+            h234 = c1 * vx + s1 * vy
             n2 = X * X + Y * Y
             c3 = (n2 - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
             if c3 > 1.0 or c3 < -1.0 or n2 < eps_s * eps_s:
                 continue  # geometric validity of Eq. 3.86
-            a3c = math.acos(c3)
+            s3a = math.sqrt(max(0.0, 1.0 - c3 * c3))
+            nn = math.sqrt(n2)
+            ux, uy = X / nn, Y / nn
+            n4 = math.sqrt(h234 * h234 + vz * vz)
+            g0, g1 = h234 / n4, vz / n4  # e^{i theta234}
             for e in range(2):
-                th3 = a3c if e == 0 else -a3c
-                s3 = math.sin(th3)
-                th2 = math.atan2(Y, X) - math.atan2(a3 * s3, a2 + a3 * c3)
-                th4 = _wrap(th234 - th2 - th3)
+                s3 = s3a if e == 0 else -s3a
+                m2 = math.sqrt((a2 + a3 * c3) ** 2 + (a3 * s3) ** 2)
+                vx2, vy2 = (a2 + a3 * c3) / m2, a3 * s3 / m2
+                c2, s2 = ux * vx2 + uy * vy2, uy * vx2 - ux * vy2
+                f0, f1 = c2 * c3 - s2 * s3, s2 * c3 + c2 * s3  # e^{i (theta2 + theta3)}
+                c4, s4 = g0 * f0 + g1 * f1, g1 * f0 - g0 * f1
+                cs[0, 0], cs[0, 1] = c1, s1
+                cs[1, 0], cs[1, 1] = c2, s2
+                cs[2, 0], cs[2, 1] = c3, s3
+                cs[3, 0], cs[3, 1] = c4, s4
+                cs[4, 0], cs[4, 1] = c5, s5
+                cs[5, 0], cs[5, 1] = c6, s6
                 b = 4 * s + 2 * w + e
-                q[b, 0], q[b, 1], q[b, 2] = th1, _wrap(th2), th3
-                q[b, 3], q[b, 4], q[b, 5] = th4, th5, th6
                 good = True
-                for j in range(6):
-                    if q[b, j] < prm[6 + j] or q[b, j] > prm[12 + j]:
-                        good = False
+                if angles:
+                    for j in range(6):
+                        q[b, j] = math.atan2(cs[j, 1], cs[j, 0])
+                        if q[b, j] < prm[6 + j] or q[b, j] > prm[12 + j]:
+                            good = False
                 if good and eps_r > 0.0:
-                    ur_fk_dh(q[b], prm, fk)
+                    ur_fk_dh_cs(cs, prm, fk)
                     err = 0.0
                     for k in range(12):
                         err = max(err, abs(fk[k] - t[k]))
@@ -175,12 +212,13 @@ def ur_reach_counts(centers, rots, prm):
     for ch in nb.prange(nchunks):
         t = np.empty(12)
         fk = np.empty(12)
+        cs = np.empty((6, 2))
         q = np.empty((8, 6))
         ok = np.empty(8, dtype=np.bool_)
         for i in range(ch * CHUNK, min(total, (ch + 1) * CHUNK)):
             b, p = i // np_, i % np_
             to_dh(rots[p], centers[b], prm, t, 18)
-            out[b, p] = ur_ik_dh(t, prm, q, ok, fk)
+            out[b, p] = ur_ik_dh(t, prm, q, ok, fk, cs, False)
     return out
 
 
@@ -195,10 +233,11 @@ def ur_solve(centers, rots, prm):
     for ch in nb.prange(nchunks):
         t = np.empty(12)
         fk = np.empty(12)
+        cs = np.empty((6, 2))
         for i in range(ch * CHUNK, min(total, (ch + 1) * CHUNK)):
             b, p = i // np_, i % np_
             to_dh(rots[p], centers[b], prm, t, 18)
-            ur_ik_dh(t, prm, q[b, p], ok[b, p], fk)
+            ur_ik_dh(t, prm, q[b, p], ok[b, p], fk, cs, True)
     return q, ok
 
 
@@ -210,5 +249,6 @@ def ur_solve_targets(targets, prm):
     ok = np.zeros((n, 8), dtype=np.bool_)
     for i in nb.prange(n):
         fk = np.empty(12)
-        ur_ik_dh(targets[i], prm, q[i], ok[i], fk)
+        cs = np.empty((6, 2))
+        ur_ik_dh(targets[i], prm, q[i], ok[i], fk, cs, True)
     return q, ok

@@ -16,7 +16,12 @@ The solution (wrist centre p5 = p - d6 z6):
   (2 a2 a3) (Eq. 3.86), theta3 = +-acos(c3) (elbow branch e), theta2 = atan2(Y, X) -
   atan2(a3 s3, a2 + a3 c3), theta4 = theta234 - theta2 - theta3.
 
-Branch id ``4 s + 2 w + e`` (0..7). Angles are returned in [-pi, pi) (theta3 in [-pi, pi]):
+The kernels (:mod:`._kernels_ur`) solve every branch as (cos, sin) pairs with square roots
+and complex products only, and take the angles with atan2 only where q is returned or a
+joint's limits are narrower than [-pi, pi] (the reachability counts of the UR models need
+no trigonometric call at all); :func:`ur_ik_numpy` is the plain trigonometric form.
+
+Branch id ``4 s + 2 w + e`` (0..7). Angles are returned in (-pi, pi]:
 one representative per branch; the UR's +-2 pi joints admit a 2 pi-shifted twin of each,
 which is not counted separately (the thesis's "up to 8 solutions").
 
