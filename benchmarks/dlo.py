@@ -10,7 +10,8 @@
   (each step 50 ms of simulated time: the Panda station at 1 ms, the TP controller at 1 kHz,
   the cable), wall clock after the build and the first reset.
 
-Quick mode: 200 samples over 5 ms, 10 env steps; full: 400 samples over 20 ms, 60 env steps.
+Ratios: ``dt_ratio_rule_to_thesis_median`` (the rule's median explicit step / 5 us) and
+``env_real_time_ratio`` (simulated / wall seconds of the env). Quick mode: 200 samples over 5 ms, 10 env steps; full: 400 samples over 20 ms, 60 env steps.
 """
 
 from __future__ import annotations
@@ -42,6 +43,8 @@ def _env_rate(steps: int, seed: int = 0) -> dict[str, Any]:
             env.reset()
     wall = time.perf_counter() - t0
     return {"env_steps_per_s": steps / wall, "env_sim_s_per_step": env.cfg.env_dt,
+            # simulated seconds per wall second of the env
+            "env_real_time_ratio": steps * env.cfg.env_dt / wall,
             "env_build_s": build, "env_mean_reward": float(np.mean(rewards)),
             "env_integrator": env.choice.integrator}
 
@@ -54,6 +57,9 @@ def run(quick: bool = False) -> dict[str, Any]:
     out: dict[str, Any] = evaluate(base.with_(length=float(np.sqrt(lo * hi))), samples,
                                    horizon=horizon)
     out["dr_wall_s"] = time.perf_counter() - t0
+    if out["dr_rule_dt_s_median"]:  # the rule's explicit step over the thesis's fixed one
+        out["dt_ratio_rule_to_thesis_median"] = out["dr_rule_dt_s_median"] / out[
+            "dr_thesis_step_s"]
     out["dr_ranges"] = {k: list(v) for k, v in RANGES.items()}
     if not quick:
         phys = evaluate(base, samples, horizon=horizon)
