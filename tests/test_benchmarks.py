@@ -47,6 +47,8 @@ REQUIRED: dict[str, list[str]] = {
     "climber": ["default_arm", "default_meets_thesis", "arms.no_reuse", "arms.posterior_shift",
                 "arms.hole_locator", "mismatch", "counting", "timing", "ratios"],
     "clips": ["angles.48.mean_force_N", "angles.65.success_rate", "angles.77_7.misalignment_rate"],
+    "dlo": ["dr_unstable_fraction_thesis_step", "dr_unstable_fraction_rule", "dr_samples",
+            "env_steps_per_s"],
     "real2sim": ["de_seconds", "de_torque_rmse", "regressor_seconds", "regressor_torque_rmse",
                  "noise_torque_std", "twin_seconds_to_rho", "twin_velocity_mae"],
     "capmap": ["reach_poses_per_s", "reach_seconds_3e7", "manip_seconds_3e7",
