@@ -63,3 +63,15 @@ def test_workers_and_address_together_are_refused(tmp_path) -> None:
     with pytest.raises(CapmapInputError, match="not both"):
         build_map(tmp_path / "x.sqlite", SPEC, workers=2, ray_address="auto")
     assert not (tmp_path / "x.sqlite").exists()
+
+
+def test_a_dead_cluster_address_is_one_error_before_the_database_exists(tmp_path) -> None:
+    import socket
+
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    db = tmp_path / "dead.sqlite"
+    with pytest.raises(CapmapInputError, match="cannot reach the Ray cluster"):
+        build_map(db, SPEC, ray_address=f"127.0.0.1:{port}", progress=False)
+    assert not db.exists()

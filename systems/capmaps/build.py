@@ -154,6 +154,12 @@ def build_map(db: str | Path | Store, spec: MapSpec, *, collision: str | None = 
         raise CapmapInputError("give either --ray ADDRESS or --workers N, not both")
     if workers is not None and workers <= 0:
         raise CapmapInputError(f"--workers must be a positive integer, got {workers}")
+    if workers is not None or ray_address is not None:
+        from .distributed import check_address, import_ray
+
+        import_ray()  # Ray missing / a dead cluster fail before anything is written
+        if ray_address is not None:
+            check_address(ray_address)
     env = make_collision(spec, collision)  # a bad scene fails before anything is written
     store = db if isinstance(db, Store) else open_store(db, create=True)
     m = store.ensure_map(spec, batch_voxels or default_batch_voxels(spec), dof=spec.kinematics.n,

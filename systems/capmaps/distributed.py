@@ -18,7 +18,7 @@ import numpy as np
 
 from .spec import CapmapInputError, MapSpec
 
-__all__ = ["evaluate_batches", "import_ray", "mode_name"]
+__all__ = ["check_address", "evaluate_batches", "import_ray", "mode_name"]
 
 
 def mode_name(workers: int | None, ray_address: str | None) -> str:
@@ -36,6 +36,22 @@ def import_ray() -> Any:
         raise CapmapInputError("--ray / --workers need Ray: pip install 'ura[distributed]' "
                                "(or run the build serially without them)") from None
     return ray
+
+
+def check_address(address: str, timeout_s: float = 5.0) -> None:
+    """Fail fast (CapmapInputError) when a ``host:port`` / ``ray://host:port`` address does
+    not accept a TCP connection within ``timeout_s`` (Ray itself retries for minutes);
+    ``auto`` and other forms are left to Ray."""
+    import socket
+
+    hostport = address.split("://", 1)[1] if "://" in address else address
+    host, _, port = hostport.rpartition(":")
+    if not host or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except OSError as exc:
+        raise CapmapInputError(f"cannot reach the Ray cluster at {address}: {exc}") from None
 
 
 def _evaluate(spec: MapSpec, ids: np.ndarray, collision: Any) -> tuple[Any, float]:
@@ -80,6 +96,8 @@ def evaluate_batches(spec: MapSpec, batches: Sequence[tuple[int, np.ndarray]],
     ray = import_ray()
     started = False
     if not ray.is_initialized():
+        if ray_address is not None:
+            check_address(ray_address)
         try:
             if ray_address is not None:
                 ray.init(address=ray_address, log_to_driver=False)
