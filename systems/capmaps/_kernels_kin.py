@@ -125,9 +125,31 @@ def _det6(A):
     return det
 
 
+@nb.njit(cache=True)
+def _space_jacobian(q, screws, J, T, E, tmp, col):
+    """J (6, n) space Jacobian: column i = Ad_{prod_{k<i} e^[S_k] q_k} S_i (no tool pose)."""
+    n = q.shape[0]
+    for i in range(4):
+        for j in range(4):
+            T[i, j] = 1.0 if i == j else 0.0
+    for i in range(n):
+        _ad(T, screws[i], col)
+        for r in range(6):
+            J[r, i] = col[r]
+        if i + 1 < n:
+            _exp6(screws[i], q[i], E)
+            _matmul4(T, E, tmp)
+            T[:, :] = tmp
+
+
 @nb.njit(cache=True, parallel=True)
 def manipulability(qs, screws, home):
-    """(S,) Yoshikawa m = sqrt(det(J_b J_b^T)) (Eq. 3.91) for qs (S, n) [rad]."""
+    """(S,) Yoshikawa m = sqrt(det(J_b J_b^T)) (Eq. 3.91) for qs (S, n) [rad].
+
+    J_b = Ad_{T^-1} J_s with det(Ad) = 1, so det(J_b J_b^T) = det(J_s J_s^T): the kernel
+    uses the space Jacobian, and for n = 6 m = |det J_s| (no Gram matrix). ``home`` is not
+    needed for the index (kept for the signature's symmetry with :func:`body_jacobians`).
+    """
     s_count, n = qs.shape
     out = np.empty(s_count)
     nchunks = (s_count + CHUNK - 1) // CHUNK
@@ -136,11 +158,16 @@ def manipulability(qs, screws, home):
         T = np.empty((4, 4))
         E = np.empty((4, 4))
         tmp = np.empty((4, 4))
-        Tinv = np.empty((4, 4))
-        col = np.empty((2, 6))
+        col = np.empty(6)
         G = np.empty((6, 6))
         for i in range(ch * CHUNK, min(s_count, (ch + 1) * CHUNK)):
-            body_jacobian_one(qs[i], screws, home, J, T, E, tmp, col, Tinv)
+            _space_jacobian(qs[i], screws, J, T, E, tmp, col)
+            if n == 6:
+                for a in range(6):
+                    for b in range(6):
+                        G[a, b] = J[a, b]
+                out[i] = abs(_det6(G))
+                continue
             for a in range(6):
                 for b in range(6):
                     acc = 0.0
