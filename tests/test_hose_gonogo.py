@@ -146,3 +146,15 @@ def test_go_test_on_the_hardware_station_with_emulated_devices(d_mm, expected):
         assert out["s_stop_mm"] > 40.0 and out["C_I_max_mm"] < 0.04
     else:  # felt after the pin's tip (22 mm), before s_t
         assert 22.0 < out["s_stop_mm"] < 40.0 and out["C_I_at_stop_mm"] > 0.04
+
+
+def test_hw_command_refuses_the_applications_that_need_the_ur5e_cell():
+    import argparse
+
+    from ura.diagrams.hose.hardware import hw_command
+    from ura.diagrams.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError, match="Cartesian"):
+        hw_command(argparse.Namespace(emulate_devices=True), load_scenario("hose_qc_cell"))
+    with pytest.raises(ScenarioError, match="--tactile-port"):
+        hw_command(argparse.Namespace(emulate_devices=False), load_scenario("hose_go_nogo"))

@@ -12,8 +12,9 @@ sheared by the pin fit's axial force at the emulated wrist's travel
 (``ura.systems.hose.fit``: F = (s - engage) / (1 / k_unit + 1 / 2 k_shear), k_unit = the
 pin fit in series with the hose column), so the board's frames carry the indicator.
 
-Entry point (``ura hw`` routes only the tactile and climber applications; the route for the
-hose applications is a line in ``diagrams/cli.py``)::
+Entry points: :func:`hw_command` (``ura hw hose_go_nogo [--emulate-devices]`` once
+``diagrams/cli.py`` routes the hose settings type to it, as it routes the tactile and climber
+ones) and::
 
     python -m ura.diagrams.hose.hardware [--inner-diameter-mm 1.5] [--pin go|nogo] [--json]
 
@@ -222,6 +223,48 @@ def run_gonogo_hardware(scenario: Scenario, devices: TactileDevices, *,
             "fault": fault, "decision": DECISION_NAMES.get(int(last[0]), "?"),
             "s_stop_mm": float(last[2] * 1e3), "C_I_at_stop_mm": float(last[3] * 1e3),
             "C_I_max_mm": float(last[4] * 1e3)}
+
+
+def hw_command(args: argparse.Namespace, scenario: Scenario) -> int:
+    """``ura hw hose_go_nogo`` with the CLI's namespace (``emulate_devices``, ``tactile_port``,
+    ``gripper_port``, ``wrist_lcm`` / ``lcm_url``, ``duration``, ``json``): one Go test of a
+    nominal hose on the Go pin (emulated), or the test on the real devices' ports. The other
+    hose applications need the UR5e cell (module docstring): a ScenarioError says so."""
+    from ..scenario import ScenarioError
+
+    if scenario.application != "hose_go_nogo":
+        raise ScenarioError(HW_MISSING_FOR.format(scenario.application))
+    duration = float(args.duration) if getattr(args, "duration", None) else 4.0
+    with contextlib.ExitStack() as stack:
+        if getattr(args, "emulate_devices", False):
+            spec = spec_of(scenario)
+            bench = stack.enter_context(emulated_hose_bench(scenario,
+                                                            spec.nominal_id_mm * 1e-3, "go"))
+            out = run_gonogo_hardware(scenario, bench.devices(), duration=duration,
+                                      before_start=bench.wrist.publish_status,
+                                      on_step=bench.pump)
+            out["emulation"] = bench.info
+        else:
+            if not (getattr(args, "tactile_port", None) and getattr(args, "gripper_port", None)):
+                raise ScenarioError("ura hw hose_go_nogo: give --tactile-port and "
+                                    "--gripper-port (+ --wrist-lcm), or --emulate-devices")
+            lcm = None
+            if getattr(args, "wrist_lcm", False):
+                from pydrake.lcm import DrakeLcm
+
+                url = getattr(args, "lcm_url", None)
+                lcm = DrakeLcm(url) if url else DrakeLcm()
+            out = run_gonogo_hardware(scenario, TactileDevices(
+                args.tactile_port, args.gripper_port, lcm=lcm), duration=duration)
+    if getattr(args, "json", False):
+        sys.stdout.write(json.dumps(out, indent=2) + "\n")
+    else:
+        print(out, file=sys.stderr)
+    return 0 if out["fault"] is None else 1
+
+
+HW_MISSING_FOR = ("ura hw {}: the hardware hose cell runs the Go/No-Go test only "
+                  "(hose_go_nogo); this application needs the UR5e's Cartesian TCP interface")
 
 
 def main(argv: list[str] | None = None) -> int:
