@@ -16,11 +16,9 @@
 # 0.3-0.7 (assumed, weakly sourced), cable bending modulus 20-200 MPa; sources in
 # ura/systems/tactile/lift_objects.py), hanging cable halves as 3-link chains with the mass of
 # the drawn length, hydroelastic pads; the controller knows only the nominal (mean) object.
-# 160 cells (20 x 4 objects x 2 levels). The diagram's Build grows faster than linearly with
-# the cells (8 cells 1.2 s, 24 cells 9 s, 48 cells ~70 s on one core; 160 cells did not
-# finish building in 15 CPU-minutes on a loaded machine): run one object at a time
-# (`objects: [cable_r2]`, 40 cells, 3-6 min) for the full table; `lift_trials: 2` for a
-# quick look.
+# 160 cells (20 x 4 objects x 2 levels), run as 10 consecutive batches of 16 cells (one plant
+# and diagram each: Drake's Build grows ~n^4 with the cells of one plant), logs merged; ~25 min
+# wall on a loaded 2-core machine. `lift_trials: 2` for a quick look.
 name: grasp_and_lift
 description: Grasp and lift with the Eq. 1.21 minimum clamping force, Table 1.3 (20 trials per cell)
 duration: 1.9
