@@ -39,7 +39,6 @@ import contextlib
 import fcntl
 import json
 import os
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -573,59 +572,9 @@ def _has_tables(engine: Engine) -> bool:
 
 
 def storage_figures(spec: MapSpec, voxels: int = 256) -> dict[str, float]:
-    """Bytes per pose and per solution of a quick SQLite build of ``voxels`` voxels of
-    ``spec`` drawn uniformly over the grid (seeded), and that build's time with the writes.
+    """Bytes per pose / per solution in SQLite and the build time with writes, from a quick
+    build of ``voxels`` voxels of ``spec`` (``build.storage_figures``, which this forwards
+    to: the benchmark imports it from here)."""
+    from .build import storage_figures as figures
 
-    Returns ``sqlite_bytes_per_pose`` (file size / poses stored: all tables, indices and page
-    slack included), ``sqlite_bytes_per_solution`` (bytes of the joint_values + index_map
-    tables and their indices / solutions; SQLite's dbstat), ``build_seconds_with_writes``,
-    ``voxels``, ``poses``, ``solutions``, ``poses_per_second`` (the quick build's, writes
-    included).
-    """
-    import tempfile
-
-    from .build import build_map
-
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "figures.sqlite"
-        t0 = time.perf_counter()
-        ids = _sample_voxels(spec, voxels)
-        # batches of the grid's consecutive ids holding ~64 of the sampled voxels each
-        per_batch = int(np.ceil(spec.n_voxels * min(64, len(ids)) / max(len(ids), 1)))
-        report = build_map(path, spec, batch_voxels=per_batch, progress=False, voxel_ids=ids)
-        seconds = time.perf_counter() - t0
-        store = open_store(path)
-        with store.engine.connect() as conn:
-            conn.execute(text("PRAGMA wal_checkpoint(TRUNCATE)"))
-            size = path.stat().st_size
-            per_table = _sqlite_table_bytes(conn)
-        store.engine.dispose()
-    poses = report.voxels * spec.directions * spec.rolls
-    sol_bytes = per_table.get("joint_values", 0) + per_table.get("index_map", 0)
-    return {"sqlite_bytes_per_pose": size / max(poses, 1),
-            "sqlite_bytes_per_solution": sol_bytes / max(report.solutions, 1),
-            "build_seconds_with_writes": seconds, "voxels": report.voxels, "poses": poses,
-            "solutions": report.solutions, "poses_per_second": poses / max(seconds, 1e-9)}
-
-
-def _sample_voxels(spec: MapSpec, n: int) -> np.ndarray:
-    """``n`` voxel ids drawn uniformly without replacement (seeded: the same every time), so
-    the figures carry the map's own mix of reachable and unreachable voxels."""
-    n = min(int(n), spec.n_voxels)
-    return np.sort(np.random.default_rng(0).choice(spec.n_voxels, size=n, replace=False))
-
-
-def _sqlite_table_bytes(conn: Connection) -> dict[str, int]:
-    """Bytes per table and index (SQLite's dbstat virtual table when compiled in; else {})."""
-    try:
-        rows = conn.execute(text("SELECT name, SUM(pgsize) FROM dbstat GROUP BY name")).all()
-    except (OperationalError, DBAPIError):
-        return {}
-    out: dict[str, int] = {}
-    for name, size in rows:
-        base = name
-        for t in metadata.sorted_tables:
-            if name == t.name or name.startswith(f"sqlite_autoindex_{t.name}_"):
-                base = t.name
-        out[base] = out.get(base, 0) + int(size)
-    return out
+    return figures(spec, voxels)
