@@ -51,6 +51,12 @@ class WarehouseSpec:
     max_attempts: int = 3
     # Seed of the insertion draws.
     seed: int = 0
+    # The 2FG7 on hardware ports: "model" (the gripper model in the diagram, as in
+    # simulation) or "lcm" (URA's joint messages on these channels: a driver, or
+    # python -m ura.systems.hardware.gripper2fg_emulator). Simulation always uses the model.
+    gripper: str = "model"
+    gripper_command_channel: str = "2FG7_COMMAND"
+    gripper_status_channel: str = "2FG7_STATUS"
     # Motion times [s]: between stations, the short strokes, the insertion stroke.
     move_time: float = 1.0
     short_time: float = 0.3
@@ -69,6 +75,8 @@ def _check(spec: WarehouseSpec, scenario: typing.Any) -> list[str]:
     for key in ("rows", "columns", "max_attempts"):
         if getattr(spec, key) < 1:
             errors.append(f"app.{key}: must be >= 1, got {getattr(spec, key)}")
+    if spec.gripper not in ("model", "lcm"):
+        errors.append(f"app.gripper: '{spec.gripper}' is not 'model' or 'lcm'")
     if spec.max_cables < 0:
         errors.append(f"app.max_cables: must be >= 0 (0: all), got {spec.max_cables}")
     if not 0.0 < spec.clip_angle_deg < 90.0:

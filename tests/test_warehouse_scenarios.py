@@ -149,3 +149,38 @@ def test_fill_runs_on_the_hardware_station_against_an_emulated_ur5():
     # the arm reached the Komax release point and the gripper closed on the cable
     assert data["gripper"][:, 3].max() == 1.0
     assert np.isfinite(emulator.q).all()
+
+
+def test_fill_with_the_2fg7_on_lcm_against_emulators():
+    """``app.gripper: lcm``: the 2FG7's command / status travel as URA joint messages; the
+    emulated 2FG7 closes on a cable wherever the world model says one is between its
+    fingertips, the emulated UR5 carries it to the clips."""
+    from pydrake.lcm import DrakeLcm
+
+    from ura.diagrams.run import wait_for_status
+    from ura.systems.hardware.gripper2fg_emulator import Gripper2FGLcmEmulator
+    from ura.systems.hardware.station_emulation import emulators_for_station
+
+    scenario = load_scenario("warehouse_fill")
+    scenario = dc.replace(scenario, app=dc.replace(scenario.app, max_cables=1, gripper="lcm"),
+                          duration=6.0)
+    lcm = DrakeLcm("memq://")
+    built = build_application(scenario, hardware=True, lcm=lcm)
+    sim = Simulator(built.diagram)
+    world = built.diagram.GetSubsystemByName("world")
+    emulators = emulators_for_station(built.station, lcm)
+    gripper = Gripper2FGLcmEmulator(lcm, object_diameter=lambda: float(
+        world.GetOutputPort("object_diameter").Eval(
+            world.GetMyContextFromRoot(sim.get_context()))[0]))
+    for emulator in (*emulators.values(), gripper):
+        emulator.publish_status()
+    wait_for_status(built)
+    sim.Initialize()
+    sim.AdvanceTo(scenario.duration)
+    data = collect_logs(built, sim.get_context())
+    assert gripper.num_commands > 100 and not gripper.rejections, gripper.rejections[:3]
+    assert not gripper.handler_errors, gripper.handler_errors
+    # gripped over LCM (the status's torque is the grip force), then inserted into the clips
+    assert data["gripper"][:, 3].max() == 1.0
+    assert data["gripper"][:, 2].max() == pytest.approx(40.0, rel=1e-9)
+    assert data["force"][:, 0].max() > 5.0

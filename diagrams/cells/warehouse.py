@@ -2,7 +2,9 @@
 
 One arm of the station (position control) with the 2FG7 and its inverted adapter
 (:class:`~ura.systems.cells.gripper_2fg7.Gripper2FG7`, a model with its own command / status
-ports, in simulation and on hardware ports alike: no 2FG7 driver exists yet), driven by
+ports; on hardware ports either the same model or, with ``app.gripper: lcm``, the same ports
+over LCM: :func:`~ura.systems.cells.gripper_2fg7.add_gripper_lcm`, played by
+``ura.systems.hardware.gripper2fg_emulator`` until a 2FG7 driver exists), driven by
 :class:`~ura.systems.cells.warehouse_sequencer.WarehouseSequencer` through the station's
 ``R.position_measured`` / ``R.position_command`` ports only. The surroundings (Komax release
 point, clips, cables) are :class:`~ura.systems.cells.warehouse_world.WarehouseWorld`: the
@@ -37,7 +39,7 @@ from ura.systems.cells.clips import (
     snap_depth,
 )
 from ura.systems.cells.eplan import EplanFormatError, EplanImport, load_eplan_csv, sample_csv_path
-from ura.systems.cells.gripper_2fg7 import Gripper2FG7
+from ura.systems.cells.gripper_2fg7 import Gripper2FG7, add_gripper_lcm
 from ura.systems.cells.warehouse import (
     FillPlan,
     WarehouseError,
@@ -136,7 +138,6 @@ def _build(scenario: Scenario, mode: str, meshcat: Meshcat | None, hardware: boo
     ops = _operations(spec, robot.model, robot.q0, plan, geometry, depth, mode)
     period = scenario.control_period * 5
     tcp = builder.AddNamedSystem("tcp", TcpPosition(robot.model))
-    gripper = builder.AddNamedSystem("gripper_2fg7", Gripper2FG7(period=period))
     world = builder.AddNamedSystem("world", WarehouseWorld(
         plan, diameters, mode, geometry=geometry, clip=clip, error=error, seed=spec.seed,
         period=period))
@@ -148,14 +149,22 @@ def _build(scenario: Scenario, mode: str, meshcat: Meshcat | None, hardware: boo
     builder.Connect(measured, tcp.get_input_port())
     builder.Connect(measured, seq.GetInputPort("position_measured"))
     builder.Connect(tcp.get_output_port(), world.GetInputPort("tcp_position"))
-    builder.Connect(gripper.GetOutputPort("status"), world.GetInputPort("gripper_status"))
-    builder.Connect(gripper.GetOutputPort("status"), seq.GetInputPort("gripper_status"))
-    builder.Connect(world.GetOutputPort("object_diameter"),
-                    gripper.GetInputPort("object_diameter"))
+    if hardware and spec.gripper == "lcm":  # a driver / emulator senses the cable itself
+        gripper_command, gripper_status = add_gripper_lcm(
+            builder, station.lcm, spec.gripper_command_channel, spec.gripper_status_channel,
+            period)
+    else:
+        gripper = builder.AddNamedSystem("gripper_2fg7", Gripper2FG7(period=period))
+        builder.Connect(world.GetOutputPort("object_diameter"),
+                        gripper.GetInputPort("object_diameter"))
+        gripper_command, gripper_status = gripper.GetInputPort("command"), gripper.GetOutputPort(
+            "status")
+    builder.Connect(gripper_status, world.GetInputPort("gripper_status"))
+    builder.Connect(gripper_status, seq.GetInputPort("gripper_status"))
     builder.Connect(world.GetOutputPort("insertion_force"), seq.GetInputPort("insertion_force"))
     builder.Connect(seq.GetOutputPort("position_command"), station.GetInputPort(
         robot.command_port))
-    builder.Connect(seq.GetOutputPort("gripper_command"), gripper.GetInputPort("command"))
+    builder.Connect(seq.GetOutputPort("gripper_command"), gripper_command)
     log = scenario.log_period
     loggers = {
         "progress": add_logger(builder, seq.GetOutputPort("progress"), "progress", log),
@@ -164,7 +173,7 @@ def _build(scenario: Scenario, mode: str, meshcat: Meshcat | None, hardware: boo
         "delivered": add_logger(builder, world.GetOutputPort("delivered_order"), "delivered",
                                 log),
         "tcp": add_logger(builder, tcp.get_output_port(), "tcp", log),
-        "gripper": add_logger(builder, gripper.GetOutputPort("status"), "gripper", log),
+        "gripper": add_logger(builder, gripper_status, "gripper", log),
         "position_measured": add_logger(builder, measured, "position_measured", log),
     }
     diagram = builder.Build()

@@ -24,6 +24,12 @@ State: the jaw width (one discrete state), updated every ``period``; the jaws mo
 target at ``speed`` and stop where the fingertips meet the object (the fingertips close when
 the jaws open). A grip is detected when the fingertips rest on the object and the target
 still squeezes it.
+
+On hardware ports, :func:`add_gripper_lcm` gives the same ``command`` / ``status`` ports over
+URA's joint messages (a one-joint robot: the jaw width [m] in POSITION mode, the grip force
+[N] in the command's one-entry ``torque`` array; the status's ``torque`` is the fingertip
+grip force, positive while gripping); ``ura.systems.hardware.gripper2fg_emulator`` plays the
+far end.
 """
 
 from __future__ import annotations
@@ -32,7 +38,19 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import (
+    BasicVector,
+    Context,
+    DiagramBuilder,
+    DiscreteValues,
+    InputPort,
+    LeafSystem,
+    OutputPort,
+)
+
+#: The joint name of the jaw on URA's joint messages.
+JAW_JOINT = "2fg7_jaw"
 
 
 @dataclass(frozen=True)
@@ -109,4 +127,83 @@ class Gripper2FG7(LeafSystem):
         out.SetFromVector([jaw, p.gap(jaw), grip_force, 1.0 if gripping else 0.0])
 
 
-__all__ = ["Gripper2FG7", "Gripper2FG7Params"]
+class Gripper2FG7CommandSender(LeafSystem):
+    """``command`` (2,) (jaw width [m], force [N]) -> ``lcmt_ura_joint_command`` (POSITION,
+    the force in the one-entry torque array). Non-finite commands raise CommandError."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        from ura.systems.hardware.lcmtypes.lcmt_ura_joint_command import lcmt_ura_joint_command
+
+        self._cmd = self.DeclareVectorInputPort("command", 2)
+        self.DeclareAbstractOutputPort(
+            "lcmt_ura_joint_command", lambda: AbstractValue.Make(lcmt_ura_joint_command()),
+            self._calc)
+
+    def _calc(self, context: Context, out: AbstractValue) -> None:
+        from ura.systems.hardware.joint_lcm import make_joint_command
+
+        jaw, force = self._cmd.Eval(context)
+        utime = int(round(context.get_time() * 1e6))
+        msg = make_joint_command(utime, "position", np.array([jaw]), (JAW_JOINT,))
+        msg.num_torque = 1
+        msg.torque = [float(force)]
+        out.set_value(msg)
+
+
+class Gripper2FG7StatusReceiver(LeafSystem):
+    """``lcmt_ura_joint_status`` -> ``status`` (4,) as :class:`Gripper2FG7`'s (jaw width [m],
+    fingertip gap [m], grip force [N], grip detected). Before the first message: jaws at
+    ``jaw0``, no grip."""
+
+    def __init__(self, params: Gripper2FG7Params | None = None, channel: str = "",
+                 jaw0: float = 0.0) -> None:
+        super().__init__()
+        from ura.systems.hardware.joint_lcm import JointStatusReceiver
+
+        self.params = params or Gripper2FG7Params()
+        self._jaw0 = jaw0
+        # the joint receiver's checks (joint count, names, finite values), reused
+        self._check = JointStatusReceiver(1, channel, (JAW_JOINT,))
+        self._msg = self.DeclareAbstractInputPort(
+            "lcmt_ura_joint_status", self._check.get_input_port().Allocate())
+        self.DeclareVectorOutputPort("status", 4, self._calc, {self._msg.ticket()})
+
+    def _calc(self, context: Context, out: BasicVector) -> None:
+        msg = self._msg.Eval(context)
+        inner = self._check.CreateDefaultContext()
+        self._check.get_input_port().FixValue(inner, msg)
+        checked = self._check.checked_message(inner)
+        if checked is None:
+            jaw, force = self._jaw0, 0.0
+        else:
+            jaw, force = float(checked.position[0]), float(checked.torque[0])
+        out.SetFromVector([jaw, self.params.gap(jaw), force, 1.0 if force > 0 else 0.0])
+
+
+def add_gripper_lcm(builder: DiagramBuilder, lcm, command_channel: str = "2FG7_COMMAND",
+                    status_channel: str = "2FG7_STATUS", period: float = 0.005,
+                    params: Gripper2FG7Params | None = None) -> tuple[InputPort, OutputPort]:
+    """The 2FG7 on LCM: publisher + subscriber systems in ``builder``; returns the (command
+    input, status output) ports, the same as :class:`Gripper2FG7`'s."""
+    from pydrake.systems.lcm import LcmPublisherSystem, LcmSubscriberSystem
+
+    from ura.systems.hardware.lcmtypes.lcmt_ura_joint_command import lcmt_ura_joint_command
+    from ura.systems.hardware.lcmtypes.lcmt_ura_joint_status import lcmt_ura_joint_status
+
+    p = params or Gripper2FG7Params()
+    sender = builder.AddNamedSystem("gripper_2fg7.sender", Gripper2FG7CommandSender())
+    pub = builder.AddNamedSystem("gripper_2fg7.publisher", LcmPublisherSystem.Make(
+        command_channel, lcmt_ura_joint_command, lcm, publish_period=period,
+        use_cpp_serializer=False))
+    sub = builder.AddNamedSystem("gripper_2fg7.subscriber", LcmSubscriberSystem.Make(
+        status_channel, lcmt_ura_joint_status, lcm, use_cpp_serializer=False))
+    receiver = builder.AddNamedSystem("gripper_2fg7.receiver", Gripper2FG7StatusReceiver(
+        p, status_channel, jaw0=p.open_fingertips))
+    builder.Connect(sender.get_output_port(), pub.get_input_port())
+    builder.Connect(sub.get_output_port(), receiver.get_input_port())
+    return sender.get_input_port(), receiver.get_output_port()
+
+
+__all__ = ["JAW_JOINT", "Gripper2FG7", "Gripper2FG7CommandSender", "Gripper2FG7Params",
+           "Gripper2FG7StatusReceiver", "add_gripper_lcm"]
