@@ -79,13 +79,15 @@ def _evaluate(spec, stride: int, **opts) -> dict[str, Any]:
     evaluate_voxels(spec, ids[:1], **opts)  # compile the kernels
     if opts.get("collision") is not None:  # load the RDF, build the pair map, compile
         opts["collision"].collision_free(np.zeros((1, spec.kinematics.n)), spec.robot)
-    seconds, sols, reach = 0.0, 0, 0
+    seconds, sols, reach, free = 0.0, 0, 0, 0
     for lo in range(0, len(ids), VOXEL_BATCH):
         t0 = time.perf_counter()
         vb = evaluate_voxels(spec, ids[lo:lo + VOXEL_BATCH], **opts)
         seconds += time.perf_counter() - t0
         sols += len(vb.q)
         reach += int(vb.reachable.sum())
+        if vb.collision_free is not None:
+            free += int(vb.collision_free.sum())
     poses = len(ids) * spec.poses_per_voxel
     out = {"voxel_stride": stride, "voxels": len(ids), "poses": poses, "solutions": sols,
            "seconds": seconds, "poses_per_s": poses / seconds,
@@ -93,8 +95,7 @@ def _evaluate(spec, stride: int, **opts) -> dict[str, Any]:
            "seconds_3e7": seconds * POSES_3E7 / poses}
     if opts.get("collision") is not None:
         out["solutions_per_s"] = sols / seconds
-        out["collision_free_fraction"] = float(np.nanmean(vb.C)) if vb.C is not None and len(
-            vb.C) and np.isfinite(vb.C).any() else None
+        out["collision_free_fraction"] = free / sols if sols else None  # of all solutions
     return out
 
 
