@@ -30,6 +30,10 @@ class WarehouseSpec:
     csv: str = ""
     # Cables of the list to handle, in CSV order; 0 -> all.
     max_cables: int = 0
+    # warehouse_unload: the order the wiring cell wants the cables in (production indices,
+    # 0-based); empty -> the LIFO order (the fill stack popped). Any order in which each
+    # block's top cable comes before its bottom one can be served.
+    wiring_order: list[int] = dc.field(default_factory=list)
     # Warehouse matrix (blocks of 4 clips, 2 cables each) and its pitches [m].
     rows: int = 3
     columns: int = 4

@@ -66,6 +66,19 @@ def test_unload_returns_the_wiring_order():
     assert m["unload_order_matches_wiring_order"] is True
 
 
+def test_unload_in_a_wiring_order_of_the_cells_choice():
+    """Any order with each block's top cable before its bottom one is served (blocks
+    interleaved here); one LIFO cannot serve is refused naming the key and the block."""
+    m, _, _ = _run("warehouse_unload", 4, wiring_order=[1, 3, 0, 2])
+    assert m["delivered_order"] == [1, 3, 0, 2]
+    assert m["unload_order_matches_wiring_order"] is True
+    scenario = load_scenario("warehouse_unload")
+    scenario = dc.replace(scenario, app=dc.replace(scenario.app, max_cables=4,
+                                                   wiring_order=[0, 1, 2, 3]))
+    with pytest.raises(ScenarioError, match=r"app\.wiring_order: cable 0 .*row 0, column 0"):
+        build_application(scenario)
+
+
 def test_unload_that_runs_out_of_time_does_not_match():
     scenario = load_scenario("warehouse_unload")
     scenario = dc.replace(scenario, app=dc.replace(scenario.app, max_cables=4), duration=6.0)

@@ -83,6 +83,15 @@ def _plan(spec: Any, n: int) -> FillPlan:
         raise ScenarioError(f"app: {exc}") from None
 
 
+def _unload_sequence(spec: Any, plan: FillPlan) -> list:
+    """The plan's slots in ``app.wiring_order`` (empty: LIFO); ScenarioError if LIFO cannot
+    serve that order."""
+    try:
+        return unload_sequence(plan, list(spec.wiring_order) or None)
+    except WarehouseError as exc:
+        raise ScenarioError(f"app.wiring_order: {exc}") from None
+
+
 def _operations(spec: Any, model: str, q0: np.ndarray, plan: FillPlan, geometry: CellGeometry,
                 depth: float, mode: str) -> list[Operation]:
     """Joint configurations of every operation, one IK chain from q0."""
@@ -92,7 +101,7 @@ def _operations(spec: Any, model: str, q0: np.ndarray, plan: FillPlan, geometry:
     komax = np.asarray(geometry.komax_release)
     delivery = np.asarray(geometry.delivery)
     slots = list(range(len(plan.slots))) if mode == FILL else [
-        plan.slots.index(s) for s in unload_sequence(plan)]
+        plan.slots.index(s) for s in _unload_sequence(spec, plan)]
     pre = np.array([0.0, 0.0, PRE_HEIGHT_M])
     targets = [komax + up, komax, delivery + up, delivery + pre, delivery]
     for k in slots:
@@ -178,7 +187,7 @@ def _build(scenario: Scenario, mode: str, meshcat: Meshcat | None, hardware: boo
     }
     diagram = builder.Build()
     diagram.set_name(f"ura_{scenario.name}")
-    extras = {"imported": imported, "csv": csv_path, "plan": plan, "mode": mode,
+    extras = {"imported": imported, "csv": csv_path, "plan": plan, "mode": mode, "spec": spec,
               "force_limit_N": limit, "cables": cables, "ops": ops}
     app = AppDiagram(diagram, station, {"sequencer": seq}, loggers, extras=extras)
     app.metrics = lambda data: warehouse_metrics(app, data)
@@ -236,7 +245,7 @@ def warehouse_metrics(app: AppDiagram, data: Logs) -> dict[str, Any]:
         })
     else:
         plan: FillPlan = ex["plan"]
-        wiring = [s.cable for s in unload_sequence(plan)]
+        wiring = [s.cable for s in _unload_sequence(ex["spec"], plan)]
         delivered = [int(c) for c in _last(data, "delivered") if c >= 0]
         out.update({
             "wiring_order": wiring, "delivered_order": delivered,
