@@ -119,6 +119,7 @@ def plot_table(path: Path, rows: list[dict[str, Any]], title: str,
                 f"unstable at {short[i]['explicit_seconds_to_instability']:g} s")
             ax.set_title(f"L = pattern length: explicit {state}", fontsize=8)
             ax.set_ylabel("E_mech - E_0 [J]")
+            ax.locator_params(axis="x", nbins=4)
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     axes[-1, 1].set_xlabel("tip x [m]")

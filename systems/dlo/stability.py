@@ -157,7 +157,11 @@ def _integrate(x: np.ndarray, v: np.ndarray, pa: np.ndarray, idx: np.ndarray, ap
                     d = x[i + 1] - x[i]
                     if math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2) > stretch_limit * pa[2]:
                         bad = True
-            el = elastic_energy(x, pa, idx, ap) if not bad else np.inf
+            finite = True
+            for i in range(n):
+                for j in range(3):
+                    finite = finite and math.isfinite(x[i, j])
+            el = elastic_energy(x, pa, idx, ap) if finite else np.inf
             mech = kin + el + m * grav * zsum
             if bad or not math.isfinite(mech) or mech > e_limit:
                 if r < R:  # the failing sample (energies non-finite where the state is)

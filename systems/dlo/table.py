@@ -64,11 +64,12 @@ def initial_state(p: CableParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return x0, np.zeros_like(x0), np.array([0], np.int64)
 
 
-def explicit_row(base: CableParams, row: TableRow, horizon: float) -> ExplicitRun:
+def explicit_row(base: CableParams, row: TableRow, horizon: float,
+                 record_dt: float = 2e-4) -> ExplicitRun:
     """The row with the semi-implicit Euler step ``row.dt_s`` for ``horizon`` [s]."""
     p = row_params(base, row)
     x0, v0, idx = initial_state(p)
-    return simulate_explicit(p, x0, v0, row.dt_s, horizon, idx, record_dt=2e-4)
+    return simulate_explicit(p, x0, v0, row.dt_s, horizon, idx, record_dt=record_dt)
 
 
 def implicit_run(p: CableParams, horizon: float, dt: float = 1e-3,
@@ -145,7 +146,8 @@ def table_3_1(base: CableParams, horizon: float, implicit_dt: float = 1e-3,
         p = row_params(base, row)
         x0, _, idx = initial_state(p)
         bound = explicit_step_bound(p, x0, idx)
-        ex = explicit_row(base, row, horizon)
+        # a row the bound says diverges is recorded every 10 steps (it blows up in ~1 ms)
+        ex = explicit_row(base, row, horizon, 2e-4 if row.dt_s < bound else 10 * row.dt_s)
         im = implicit_run(p, horizon, implicit_dt)
         out.append({
             "E_MPa": row.E_MPa, "n": row.n, "dt_s": row.dt_s,
