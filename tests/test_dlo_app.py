@@ -39,6 +39,7 @@ def test_cli_prints_table_3_1_and_writes_the_figure(tmp_path: Path) -> None:
     assert rows[3]["thesis_seconds_to_instability"] == pytest.approx(0.4)
     short = m["table_3_1_pattern_length"]["rows"]
     assert [r["explicit_stable"] for r in short] == [r["thesis_stable"] for r in rows]
+    assert all(r["implicit_stable"] is None for r in short)  # explicit rows only there
     assert Path(tmp_path / "dlo_stability.png").stat().st_size > 10_000
 
 

@@ -79,7 +79,7 @@ def _metrics(app: Any, cache: dict[str, Any], data: Logs) -> dict[str, Any]:
     out["pattern_length_range_m"] = None if lengths is None else [float(v) for v in lengths]
     if app.pattern_check and lengths is not None:
         L = float(np.sqrt(lengths[0] * lengths[1]))
-        short = table_3_1(base.with_(length=L), horizon, app.implicit_dt)
+        short = table_3_1(base.with_(length=L), horizon, implicit=False)  # explicit rows only
         cache["short"] = short
         out["table_3_1_pattern_length"] = {"length_m": L, "rows": _public(short)}
     return out

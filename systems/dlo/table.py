@@ -138,9 +138,11 @@ def pattern_length_range(base: CableParams, rows: tuple[TableRow, ...] = THESIS_
 
 
 def table_3_1(base: CableParams, horizon: float, implicit_dt: float = 1e-3,
-              rows: tuple[TableRow, ...] = THESIS_ROWS) -> list[dict[str, Any]]:
+              rows: tuple[TableRow, ...] = THESIS_ROWS, implicit: bool = True
+              ) -> list[dict[str, Any]]:
     """One entry per row: the JSON keys of ``ura sim dlo_stability`` plus the step bound and
-    the records (``_explicit`` / ``_implicit``, (R, 8) arrays, for the figure)."""
+    the records (``_explicit`` / ``_implicit``, (R, 8) arrays, for the figure). ``implicit``
+    False: no implicit run (``implicit_stable`` None, ``_implicit`` empty)."""
     out = []
     for row in rows:
         p = row_params(base, row)
@@ -148,12 +150,13 @@ def table_3_1(base: CableParams, horizon: float, implicit_dt: float = 1e-3,
         bound = explicit_step_bound(p, x0, idx)
         # a row the bound says diverges is recorded every 10 steps (it blows up in ~1 ms)
         ex = explicit_row(base, row, horizon, 2e-4 if row.dt_s < bound else 10 * row.dt_s)
-        im = implicit_run(p, horizon, implicit_dt)
+        im = (implicit_run(p, horizon, implicit_dt) if implicit
+              else {"stable": None, "records": np.zeros((0, 8))})
         out.append({
             "E_MPa": row.E_MPa, "n": row.n, "dt_s": row.dt_s,
             "explicit_stable": ex.stable,
             "explicit_seconds_to_instability": ex.seconds_to_instability,
-            "implicit_stable": bool(im["stable"]),
+            "implicit_stable": None if im["stable"] is None else bool(im["stable"]),
             "thesis_stable": row.thesis_stable,
             "thesis_seconds_to_instability": row.thesis_seconds,
             "explicit_step_bound_s": float(bound),
