@@ -10,6 +10,7 @@ one parameter set for every angle, nothing fitted per angle). Keys: the angle, `
 state the diameter). ``difference``: ours
 minus the thesis's; ``thesis_stderr``: the binomial standard error of the thesis's 40-trial
 rates, to judge a difference. ``ratios``: our mean force / the thesis's, per angle.
+``force_vs_depth``: one clip's nominal force-depth curve (2 mm cable, centred).
 
 Quick mode: 400 trials per row instead of 4000 (same seed), stated in the JSON.
 """
@@ -20,12 +21,16 @@ import dataclasses as dc
 import math
 from typing import Any
 
+import numpy as np
+
 from ura.systems.cells.clips import (
     THESIS_TESTS,
     AbsMaterial,
     ClipGeometry,
     PlacementError,
     clip_table,
+    insertion_force,
+    snap_depth,
 )
 
 FULL_TRIALS = 4000
@@ -35,6 +40,17 @@ QUICK_TRIALS = 400
 def _key(value: float) -> str:
     """JSON key of an angle or diameter: 48 -> "48", 77.7 -> "77_7" (dotted key paths)."""
     return f"{value:g}".replace(".", "_")
+
+
+def _curve(angle: float, d: float = 2e-3) -> dict[str, Any]:
+    """The nominal force [N] vs insertion depth [mm] of one clip (centred, nominal ABS):
+    the rise to the snap, the free travel, the limit tab."""
+    geom = ClipGeometry(angle_deg=angle)
+    s_snap = snap_depth(geom, d)
+    depth = np.round(np.linspace(0.0, s_snap + geom.seat_depth + 0.2e-3, 13), 6)
+    force = insertion_force(depth, geom, d)
+    return {"depth_mm": (depth * 1e3).tolist(), "force_N": force.tolist(),
+            "snap_depth_mm": s_snap * 1e3}
 
 
 def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
@@ -57,6 +73,9 @@ def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
             entry["thesis_stderr"] = {
                 k: math.sqrt(thesis[k] * (1.0 - thesis[k]) / THESIS_TESTS)
                 for k in ("success_rate", "misalignment_rate")}
+    for row in rows:
+        if row["cable_diameter_mm"] == 2.0:  # noqa: PLR2004 - the table's 2 mm column
+            angles[_key(row["angle_deg"])]["force_vs_depth"] = _curve(row["angle_deg"])
     ratios = {a: e["mean_force_N"] / e["thesis"]["mean_force_N"] for a, e in angles.items()}
     return {
         "benchmark": "clips",
