@@ -173,3 +173,16 @@ def test_collision_env_rejects_bad_input():
         CollisionEnv().collision_free(np.zeros((1, 6)), "ur10")
     with pytest.raises(CapmapInputError, match=r"\(S, 6\)"):
         CollisionEnv().collision_free(np.zeros((1, 7)), "ur5")
+
+
+@pytest.mark.parametrize("robot", ["ur5", "panda"])
+def test_collision_link_poses_match_the_rdf_kinematics(robot):
+    """The POE link-pose kernel of the collision test against the RDF's own tree FK
+    (URDF rounding ~1e-11 for the UR5)."""
+    env = CollisionEnv()
+    rdf = env._setup(robot)["rdf"]
+    qs = np.random.default_rng(1).uniform(-2.5, 2.5, (20, rdf.nq))
+    XL, XM = env._poses(rdf, qs)
+    ref = rdf.link_poses(qs)
+    assert np.abs(XL - ref).max() < 1e-9
+    assert np.abs(XM - ref @ rdf.X_LM[None]).max() < 1e-9

@@ -192,3 +192,30 @@ def body_jacobians(qs, screws, home):
         col = np.empty((2, 6))
         body_jacobian_one(qs[i], screws, home, Js[i], Ts[i], E, tmp, col, Tinv)
     return Js, Ts
+
+
+@nb.njit(cache=True, parallel=True)
+def link_poses(qs, screws, moved_by, X0, X_LM):
+    """Link and mesh-frame poses (C, L, 4, 4) from the POE form (Eq. 3.89) for qs (C, n).
+
+    Link l is moved by the first ``moved_by[l]`` joints of the serial chain and has pose
+    ``X0[l]`` at q = 0, so X_l(q) = prod_{k < moved_by[l]} exp([S_k] q_k) X0[l]; its mesh
+    frame is X_l X_LM[l]. All poses in the model base frame.
+    """
+    C, n = qs.shape
+    L = X0.shape[0]
+    XL = np.empty((C, L, 4, 4))
+    XM = np.empty((C, L, 4, 4))
+    for c in nb.prange(C):
+        P = np.empty((n + 1, 4, 4))
+        E = np.empty((4, 4))
+        for i in range(4):
+            for j in range(4):
+                P[0, i, j] = 1.0 if i == j else 0.0
+        for k in range(n):
+            _exp6(screws[k], qs[c, k], E)
+            _matmul4(P[k], E, P[k + 1])
+        for m in range(L):
+            _matmul4(P[moved_by[m]], X0[m], XL[c, m])
+            _matmul4(XL[c, m], X_LM[m], XM[c, m])
+    return XL, XM

@@ -95,6 +95,28 @@ def _boxes_of(rdf) -> np.ndarray:
     return out
 
 
+@functools.lru_cache(maxsize=4)
+def _link_chain(rdf, robot: str) -> tuple:
+    """(screws, moved_by, X0, X_LM) of :func:`._kernels_kin.link_poses` for the RDF's links.
+
+    moved_by[l]: how many leading joints move link l (found by moving each joint in turn);
+    X0: the links' poses at q = 0 from the RDF's own kinematics.
+    """
+    from .kinematics import poe_model
+
+    screws, _ = poe_model(robot)
+    n = len(screws)
+    X0 = np.ascontiguousarray(rdf.link_poses(np.zeros(n)))
+    moved_by = np.zeros(len(X0), dtype=np.int64)
+    for k in range(n):
+        dq = np.zeros(n)
+        dq[k] = 0.3
+        moved = np.abs(rdf.link_poses(dq) - X0).max(axis=(1, 2)) > 1e-9
+        moved_by[moved] = k + 1
+    return (np.ascontiguousarray(screws), moved_by, X0,
+            np.ascontiguousarray(rdf.X_LM, dtype=np.float64))
+
+
 def _mesh_boxes(rdf) -> np.ndarray:
     """(L, 2, 3) [m] min / max corners of every link mesh in its mesh frame (cached)."""
     return _boxes_of(rdf)
@@ -199,10 +221,12 @@ class CollisionEnv:
             cache["grid"] = env_grid(self.points)
         return cache["grid"]
 
-    @staticmethod
-    def _poses(rdf, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        XL = np.ascontiguousarray(rdf.link_poses(qs))  # (C, L, 4, 4)
-        return XL, np.ascontiguousarray(XL @ rdf.X_LM[None])
+    def _poses(self, rdf, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Link and mesh-frame poses (C, L, 4, 4) of the RDF's links (POE kernel)."""
+        from ._kernels_kin import link_poses
+
+        chain = _link_chain(rdf, rdf.robot_name)
+        return link_poses(np.ascontiguousarray(qs, dtype=np.float64), *chain)
 
     @staticmethod
     def _flat(pts) -> tuple[np.ndarray, np.ndarray]:
