@@ -72,6 +72,15 @@ def test_delimiters_and_encodings(tmp_path, sep, bom, crlf, encoding):
     assert result.cables[2].section_m2 == pytest.approx(0.75e-6, rel=1e-12)
 
 
+def test_title_lines_above_the_header_are_skipped(tmp_path):
+    path = _write(tmp_path, ROWS)
+    data = path.read_bytes()[3:]  # without the BOM
+    path.write_bytes(b"Lista cavi\tProgetto FF100\r\n\r\n" + data)
+    result = load_eplan_csv(path)
+    assert [c.line for c in result.cables] == [5, 6, 7]
+    assert result.rejected == ()
+
+
 def test_malformed_rows_are_reported_and_the_rest_imported(tmp_path):
     bad = [
         ROWS[0],

@@ -16,7 +16,8 @@ then one cable per row, e.g.
 What real exports carry and this reader accepts: tab- or semicolon-separated cells (sniffed
 from the second header row), a UTF-8 byte-order mark or a Windows-1252 file, Windows line
 endings, decimal commas (``1,5``), semicolon lists inside "Traccia collegamenti" (quoted
-when the separator is itself a semicolon), empty trailing cells and blank lines. The two
+when the separator is itself a semicolon), empty trailing cells and blank lines, and title
+lines above the header. The two
 groups that share their column names (N. Pagina, Zona, Componente:pin) are told apart by the
 first header row (ORIGINE / DESTINAZIONE).
 
@@ -140,9 +141,11 @@ def _decode(data: bytes) -> str:
 
 
 def sniff_delimiter(text: str) -> str:
-    """Tab or semicolon: whichever splits the second header line into more cells."""
-    lines = [ln for ln in text.splitlines() if ln.strip()][:2]
-    probe = lines[-1] if lines else ""
+    """Tab or semicolon: whichever splits the second header line (the one naming
+    "Componente:pin"; else the second non-empty line) into more cells."""
+    lines = [ln for ln in text.splitlines() if ln.strip()]
+    named = [ln for ln in lines if "componente:pin" in ln.casefold()]
+    probe = named[0] if named else (lines[:2] or [""])[-1]
     return "\t" if probe.count("\t") >= probe.count(";") and "\t" in probe else ";"
 
 
@@ -241,6 +244,11 @@ def parse_eplan_text(text: str, path: str = "<text>") -> EplanImport:
     if len(content) < 2:
         raise EplanFormatError(f"{path}: not an EPLAN cable list: fewer than the two header "
                                f"rows (found {len(content)} non-empty rows)")
+    # the header starts at the first row naming both groups (a title line may precede it)
+    groups = {g.casefold() for g in _GROUPS}
+    start = next((i for i, (_, r) in enumerate(content[:-1])
+                  if groups <= {_norm(c) for c in r}), 0)
+    content = content[start:]
     (_, row1), (_, row2) = content[0], content[1]
     cols = _columns(path, row1, row2)
     width = max(cols.values()) + 1
