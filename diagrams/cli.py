@@ -180,13 +180,19 @@ def _run(args: argparse.Namespace, hardware: bool) -> int:
     check_run_outputs(args)
     scenario = load_scenario(args.scenario)
     from .scenario_climber import ClimberSpec
+    from .scenario_hose import HoseCellSpec
     from .scenario_tactile import TactileSpec
 
-    # the climber's and the tactile bench's hardware take device arguments of their own
+    # the climber's, the tactile bench's and the hose cell's hardware take device arguments
+    # of their own
     if hardware and isinstance(scenario.app, ClimberSpec):
         return _climber_hw(args, scenario)
     if hardware and isinstance(scenario.app, TactileSpec):
         return _tactile_hw(args, scenario)
+    if hardware and isinstance(scenario.app, HoseCellSpec):
+        from .hose.hardware import hw_command
+
+        return hw_command(args, scenario)
     outputs = RunOutputs(html=args.html, log=args.log, plot=args.plot)
     if args.out is not None:
         outputs.html = outputs.html or args.out / f"{scenario.name}.html"

@@ -145,7 +145,8 @@ class HoseGoNoGo(HoseCellSpec):
 
     NAME: typing.ClassVar[str] = "hose_go_nogo"
     BUILDER: typing.ClassVar[str] = "ura.diagrams.hose.gonogo:build_go_nogo_diagram"
-    BACKENDS: typing.ClassVar[tuple[str, ...]] = ("sim",)
+    # hw: one Go test on the tactile station's device ports (diagrams/hose/hardware.py)
+    BACKENDS: typing.ClassVar[tuple[str, ...]] = ("sim", "hw")
 
 
 @dc.dataclass
