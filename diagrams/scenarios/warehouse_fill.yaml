@@ -8,6 +8,10 @@
 # insertions_failed, insertions_retried, plus the world's truth (cables_in_warehouse,
 # cables_not_retained: a tab that yielded; the controller cannot see it).
 # Another export: set app.csv (a path from the working directory).
+# Measured (seed 0, 22 cables): completed, 22 placed, 0 flagged / retried, 13 retained and 9
+# not retained: the clip model puts the 65 deg clip's tabs at 0.83 of the ABS yield strain
+# when centred, so the placement error's residual offset yields a tab in ~1/3 of the cables
+# (ura bench clips: 67 % success against the thesis's 100 %). 16 s of CPU.
 name: warehouse_fill
 description: UR5 + 2FG7 fills the cable warehouse from the shipped EPLAN sample (LIFO plan, clip force checked, retries).
 time_step: 0.004
