@@ -31,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-THESIS_SECONDS = {"reach": 8.8, "manip": 78.6, "collision": 1834.2}
+# Table 3.9 (RTX 4060 Ti): 0.147, 1.31 and 30.57 min
+THESIS_SECONDS = {"reach": 8.8, "manip": 78.6, "collision": 1834.0}
 TARGET_REACH_POSES_PER_S = 3.4e6  # the thesis's 3e7 poses in 8.8 s
 POSES_3E7 = 3.0e7
 VOXEL_BATCH = 200
