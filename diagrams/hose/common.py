@@ -3,7 +3,8 @@
 ``add_hose_cell``: one cell = the reduced cell plant (``ura.systems.hose.cell.HoseCellModel``)
 feeding the tactile station's own sensing chain (``TactileSensor``, the taxel board the tactile
 bench builds per cell, with the readout that inverts the sensor's transfer; the centroid of
-Eq. 1.3 computed as ``TactileEstimator`` does, :class:`CentroidEstimator`) and a controller
+Eq. 1.3 computed as ``TactileEstimator`` does,
+:class:`~ura.systems.tactile.systems.CentroidEstimator`) and a controller
 wired to the cell's ports (``tcp_desired``, ``gripper`` in; ``centroid``, ``tcp_state`` out).
 ``HoseCellStation``: the station handle the runner needs.
 """
@@ -13,16 +14,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 
 from ura.systems.hose.cell import CellLayout, GraspSpec, HoseCellModel
 from ura.systems.hose.fit import HoseSpec
 from ura.systems.hose.gonogo import GaugeGeometry, gauge_pins
 from ura.systems.hose.spiral import ProbeParams
 from ura.systems.tactile import TaxelArrayParams, TaxelReadout
-from ura.systems.tactile.features import centroid
-from ura.systems.tactile.systems import TactileSensor
+from ura.systems.tactile.systems import CentroidEstimator, TactileSensor
 from ura.systems.tactile.taxels import READOUT_PRESSURE_MAP
 
 from ..scenario import Scenario, ScenarioError
@@ -45,28 +44,6 @@ class HoseCellStation:
     hardware_ports: dict[str, object] = field(default_factory=dict)
     lcm: Any = None
     robots: dict[str, Any] = field(default_factory=dict)
-
-
-class CentroidEstimator(LeafSystem):
-    """The tactile centroid of Eq. 1.3 from ADC counts, exactly as ``TactileEstimator``'s
-    ``centroid`` output (weights = activations of the active taxels, ``tactile_features``)
-    without its line fit and Hertz outputs (5x cheaper: the batch applications run 100 cells).
-
-    Input ``tactile_counts`` (N,); output ``centroid`` (2,) [m] pad frame (NaN: no contact).
-    """
-
-    def __init__(self, readout: TaxelReadout) -> None:
-        super().__init__()
-        self._ro = readout
-        self._pos = readout.positions
-        self._u = self.DeclareVectorInputPort("tactile_counts", readout.n_channels)
-        self.DeclareVectorOutputPort("centroid", 2, self._calc)
-
-    def _calc(self, context: Context, output: BasicVector) -> None:
-        counts = np.asarray(self._u.Eval(context))[None]
-        act = self._ro.activation(counts)
-        w = np.where(self._ro.active_mask(act), act, 0.0)
-        output.SetFromVector(centroid(w, self._pos, on_no_contact="nan", min_weight=0.0)[0])
 
 
 @dataclass

@@ -27,7 +27,7 @@ from pydrake.systems.framework import (
 )
 
 from .calibration import HertzForceModel
-from .features import TactileFeatures, tactile_features
+from .features import TactileFeatures, centroid, tactile_features
 from .taxels import TOF_NO_TARGET, TaxelArrayModel, TaxelArrayParams, TaxelReadout
 
 
@@ -185,6 +185,29 @@ class TactileEstimator(LeafSystem):
             "angle": float(f.angle[0]), "offset": float(f.offset[0]), "F_hertz": F_h, "a": a,
             "contact": 1.0 if contact else 0.0, "tof": tof,
         })
+
+
+class CentroidEstimator(LeafSystem):
+    """The tactile centroid of Eq. 1.3 from ADC counts, exactly as ``TactileEstimator``'s
+    ``centroid`` output (weights = activations of the active taxels, ``tactile_features``)
+    without its line fit and Hertz outputs (5x cheaper: the hose cell's batch applications run
+    100 cells).
+
+    Input ``tactile_counts`` (N,); output ``centroid`` (2,) [m] pad frame (NaN: no contact).
+    """
+
+    def __init__(self, readout: TaxelReadout) -> None:
+        super().__init__()
+        self._ro = readout
+        self._pos = readout.positions
+        self._u = self.DeclareVectorInputPort("tactile_counts", readout.n_channels)
+        self.DeclareVectorOutputPort("centroid", 2, self._calc)
+
+    def _calc(self, context: Context, output: BasicVector) -> None:
+        counts = np.asarray(self._u.Eval(context))[None]
+        act = self._ro.activation(counts)
+        w = np.where(self._ro.active_mask(act), act, 0.0)
+        output.SetFromVector(centroid(w, self._pos, on_no_contact="nan", min_weight=0.0)[0])
 
 
 class TactileFrameMonitor(LeafSystem):
