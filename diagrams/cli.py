@@ -60,6 +60,9 @@ def _add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path,
                    help="write <out>/<scenario>.{html,npz,png} (shorthand for the three above)")
     p.add_argument("--json", action="store_true", help="print a JSON summary on stdout")
+    p.add_argument("--csv", type=Path, metavar="FILE",
+                   help="production data (an EPLAN CSV export) for the applications that read "
+                   "one (warehouse_fill): overrides the scenario's app.csv")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--wait", action="store_true",
                    help="with --meshcat: keep serving after the run until Ctrl-C")
@@ -170,6 +173,20 @@ def _plugin_commands() -> dict[str, Callable[[Any], Callable[[argparse.Namespace
     return {ep.name: ep.load() for ep in entry_points(group="ura.commands")}
 
 
+def _use_csv(scenario: Any, path: Path) -> None:
+    """``--csv FILE``: the application's production data (its ``csv`` setting)."""
+    import dataclasses
+
+    from .errors import InputError
+
+    if "csv" not in {f.name for f in dataclasses.fields(scenario.app)}:
+        raise InputError(f"--csv: application '{scenario.application}' reads no production "
+                         "data (warehouse_fill does)")
+    if not path.is_file():
+        raise InputError(f"--csv: no file '{path}'")
+    scenario.app = dataclasses.replace(scenario.app, csv=str(path.resolve()))
+
+
 def _run(args: argparse.Namespace, hardware: bool) -> int:
     from pydrake.geometry import Meshcat
 
@@ -179,6 +196,8 @@ def _run(args: argparse.Namespace, hardware: bool) -> int:
     check_cache_env()
     check_run_outputs(args)
     scenario = load_scenario(args.scenario)
+    if args.csv is not None:
+        _use_csv(scenario, args.csv)
     from .scenario_climber import ClimberSpec
     from .scenario_hose import HoseCellSpec
     from .scenario_tactile import TactileSpec
