@@ -139,7 +139,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     numpy_base = _numpy_baseline(spec, 20000 if quick else 100000)
     manip = _evaluate(spec, 4 if quick else 30, manipulability=True)
     env = CollisionEnv(points=_table(), epsilon=0.01)
-    coll = _evaluate(spec, 32 if quick else 1000, manipulability=False, collision=env)
+    coll = _evaluate(spec, 32 if quick else 300, manipulability=False, collision=env)
     storage = _storage(_spec(True))
     poses_per_s = reach["poses_per_s"]
     out: dict[str, Any] = {
