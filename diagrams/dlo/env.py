@@ -62,11 +62,13 @@ class EePose(LeafSystem):
         super().__init__()
         self._kin, self._robot, self._n = kin, robot, kin.n_q
         self._state = self.DeclareVectorInputPort("state", 2 * kin.n_q)
+        # depends on the robot state only: cached between the plant's updates
+        deps = {self.input_port_ticket(self._state.get_index())}
         self.DeclareAbstractOutputPort("body_poses", lambda: AbstractValue.Make([RigidTransform()]),
-                                       self._calc_pose)
+                                       self._calc_pose, prerequisites_of_calc=deps)
         self.DeclareAbstractOutputPort(
             "body_spatial_velocities", lambda: AbstractValue.Make([SpatialVelocity()]),
-            self._calc_velocity)
+            self._calc_velocity, prerequisites_of_calc=deps)
 
     def _frame(self, context: Context) -> tuple[Any, np.ndarray]:
         x = self._state.Eval(context)
