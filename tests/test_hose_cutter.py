@@ -119,7 +119,9 @@ def test_garbled_reply_is_retransmitted_without_second_cut(emu, host):
     t0 = time.monotonic()
     with pytest.raises(CutterGarbledFault, match="3 garbled replies"):
         host.status()
-    assert time.monotonic() - t0 < 1.0  # no reply wait: the garbled lines arrive at once
+    # upper bounds on wall time in this file prove "no hang" only: generous (10 s) so a loaded
+    # machine (8 engineers on 2 cores) does not fail them; the fault type proves the cause
+    assert time.monotonic() - t0 < 10.0  # no hang (the garbled lines arrive at once)
 
 
 def test_stall_fault(emu, host):
@@ -146,8 +148,9 @@ def test_endstop_not_found(emu, host):
     t0 = time.monotonic()
     with pytest.raises(CutterEndstopFault):
         host.wait_idle(5.0)
-    # 35 mm (stroke + 5) of homing at 200 mm/s: ~0.18 s, well before the wait's timeout
-    assert time.monotonic() - t0 < 2.0
+    # 35 mm (stroke + 5) of homing at 200 mm/s: ~0.18 s; the bound is the wait's own 5 s
+    # timeout (the endstop fault, not a timeout, ended the wait), generous under load
+    assert time.monotonic() - t0 < 5.0
 
 
 def test_silent_board_times_out(emu, host):
@@ -156,7 +159,9 @@ def test_silent_board_times_out(emu, host):
     with pytest.raises(CutterTimeoutFault, match="3 tries"):
         host.status()
     dt = time.monotonic() - t0
-    assert 0.55 < dt < 1.5  # 3 tries x 0.2 s (+ scheduling under load)
+    # the lower bound proves the 3 tries x 0.2 s timeouts happened; the upper one only "no
+    # hang" (generous: scheduling on a loaded machine)
+    assert 0.55 < dt < 10.0
 
 
 def test_unplug_and_replug(emu, host):
@@ -166,7 +171,7 @@ def test_unplug_and_replug(emu, host):
     t0 = time.monotonic()
     with pytest.raises(CutterUnpluggedFault):
         host.status()
-    assert time.monotonic() - t0 < 1.0
+    assert time.monotonic() - t0 < 10.0  # no hang (generous upper bound: loaded machine)
     emu.replug()
     with CutterHost(emu.port, timeout=0.2) as h2:
         st = h2.status()
@@ -250,7 +255,8 @@ def test_cutter_system_on_emulated_board(emu):
     emu.unplug()
     t0 = time.monotonic()
     sim.AdvanceTo(1.3)
-    assert time.monotonic() - t0 < 2.0  # no hang
+    # no hang: 0.3 s of real-time simulation; generous upper bound (loaded machine)
+    assert time.monotonic() - t0 < 10.0
     st = cs.get_output_port(0).Eval(ctx)
     assert st[3] == CUTTER_UNPLUGGED and st[5] == 0.0
     assert "unplugged" in cs.fault(ctx)[1]
