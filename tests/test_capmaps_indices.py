@@ -111,7 +111,9 @@ def self_env():
     return CollisionEnv(epsilon=0.01)
 
 
-@pytest.mark.filterwarnings("ignore:divide by zero:RuntimeWarning")  # trimesh, degenerate faces
+# trimesh's barycentric coordinates on degenerate faces of the repaired meshes
+@pytest.mark.filterwarnings("ignore:divide by zero:RuntimeWarning")
+@pytest.mark.filterwarnings("ignore:invalid value:RuntimeWarning")
 def test_self_collision_agrees_with_exact_mesh_distances(self_env):
     """The RDF classification against exact signed distances to the repaired meshes (trimesh)
     on the same link pairs and surface points: the fit's 1-4 mm error only flips
