@@ -74,3 +74,13 @@ def test_randomisation_rule_gives_no_unstable_sample() -> None:
     assert r["dr_unstable_fraction_rule"] == 0  # a count: exact
     assert abs(r["dr_unstable_fraction_thesis_step"]
                - r["dr_predicted_unstable_fraction_thesis_step"]) <= 0.05
+
+
+@pytest.mark.slow
+def test_randomisation_on_ray_gives_the_serial_results() -> None:
+    """The DR sweep as Ray tasks (2 local CPUs) equals the serial one (seeded samples)."""
+    pytest.importorskip("ray")
+    base = BASE.with_(length=0.02)
+    serial = evaluate(base, samples=12, horizon=0.002)
+    distributed = evaluate(base, samples=12, horizon=0.002, workers=2)
+    assert distributed == serial

@@ -13,7 +13,8 @@ URA's rule (:func:`choose_step`): compute the sample's explicit step bound
 ``dt_max``), or switch to the implicit Euler integrator where that step would be below
 ``dt_min`` (more than 1e6 explicit steps per simulated second). :func:`evaluate` simulates
 every sample (a short horizon, a small random initial velocity that excites every mode) with
-the thesis's fixed step and with the rule's choice and counts the unstable ones.
+the thesis's fixed step and with the rule's choice and counts the unstable ones, serially or
+as Ray tasks (the capability maps' engine; same results).
 """
 
 from __future__ import annotations
@@ -81,29 +82,67 @@ def _run(p: CableParams, integrator: str, dt: float, horizon: float, seed: int) 
     return simulate_explicit(p, x0, v0, dt, horizon, idx, record_dt=horizon / 10).stable
 
 
+def _outcome(p: CableParams, k: int, seed: int, thesis_dt: float, horizon: float,
+             safety: float) -> tuple[float, bool, bool, str, float]:
+    """(bound [s], stable with thesis_dt, stable with the rule, the rule's integrator, its dt)
+    of sample ``k``: one task (serial or on Ray; deterministic)."""
+    choice = choose_step(p, safety=safety)
+    thesis_ok = _run(p, "explicit", thesis_dt, horizon, seed + k)
+    rule_ok = _run(p, choice.integrator, choice.dt, horizon, seed + k)
+    return choice.bound, thesis_ok, rule_ok, choice.integrator, choice.dt
+
+
+def _remote_outcome(*args: Any) -> tuple[float, bool, bool, str, float]:
+    import numba
+
+    numba.set_num_threads(1)  # the task holds one CPU
+    return _outcome(*args)
+
+
+def _map(params: list[CableParams], args: tuple, workers: int | None,
+         ray_address: str | None) -> list[tuple]:
+    if workers is None and ray_address is None:
+        return [_outcome(p, k, *args) for k, p in enumerate(params)]
+    if workers is not None and ray_address is not None:
+        raise ValueError("give workers (local Ray) or ray_address (a cluster), not both")
+    try:
+        import ray
+    except ImportError:
+        raise ImportError("DR on Ray needs Ray: pip install 'ura[distributed]' (or run it "
+                          "serially: workers=None, ray_address=None)") from None
+    started = not ray.is_initialized()
+    if started:
+        if ray_address is not None:
+            ray.init(address=ray_address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=int(workers), include_dashboard=False, log_to_driver=False)
+    try:
+        remote = ray.remote(num_cpus=1)(_remote_outcome)
+        return ray.get([remote.remote(p, k, *args) for k, p in enumerate(params)])
+    finally:
+        if started:
+            ray.shutdown()
+
+
 def evaluate(base: CableParams, samples: int = 200, seed: int = 0, thesis_dt: float = 5e-6,
-             horizon: float = 0.02, safety: float = 0.5) -> dict[str, Any]:
+             horizon: float = 0.02, safety: float = 0.5, workers: int | None = None,
+             ray_address: str | None = None) -> dict[str, Any]:
     """Draw ``samples`` cables, simulate each with ``thesis_dt`` and with the rule; returns
-    the fractions unstable (simulated), predicted unstable (bound), and the rule's choices."""
+    the fractions unstable (simulated), predicted unstable (bound), and the rule's choices.
+    The samples are drawn serially from ``seed``; their simulations run serially, or as Ray
+    tasks (``workers`` local CPUs or a cluster at ``ray_address``): the same results."""
     rng = np.random.default_rng(seed)
-    thesis_bad = predicted_bad = rule_bad = implicit = 0
-    bounds, rule_dts = [], []
-    for k in range(samples):
-        p = sample_params(rng, base)
-        choice = choose_step(p, safety=safety)
-        bounds.append(choice.bound)
-        predicted_bad += thesis_dt >= choice.bound
-        thesis_bad += not _run(p, "explicit", thesis_dt, horizon, seed + k)
-        rule_bad += not _run(p, choice.integrator, choice.dt, horizon, seed + k)
-        implicit += choice.integrator == "implicit"
-        if choice.integrator == "explicit":
-            rule_dts.append(choice.dt)
+    params = [sample_params(rng, base) for _ in range(samples)]
+    res = _map(params, (seed, thesis_dt, horizon, safety), workers, ray_address)
+    bounds = [r[0] for r in res]
+    rule_dts = [r[4] for r in res if r[3] == "explicit"]
     return {
         "dr_samples": samples,
-        "dr_unstable_fraction_thesis_step": thesis_bad / samples,
-        "dr_predicted_unstable_fraction_thesis_step": predicted_bad / samples,
-        "dr_unstable_fraction_rule": rule_bad / samples,
-        "dr_rule_implicit_fraction": implicit / samples,
+        "dr_unstable_fraction_thesis_step": sum(not r[1] for r in res) / samples,
+        "dr_predicted_unstable_fraction_thesis_step": sum(thesis_dt >= b for b in bounds)
+        / samples,
+        "dr_unstable_fraction_rule": sum(not r[2] for r in res) / samples,
+        "dr_rule_implicit_fraction": sum(r[3] == "implicit" for r in res) / samples,
         "dr_thesis_step_s": thesis_dt,
         "dr_horizon_s": horizon,
         "dr_cable_length_m": base.length,
