@@ -57,14 +57,15 @@ def _done(url: str) -> int:
         store.engine.dispose()
 
 
-def _wait_for(url: str, n: int, proc: subprocess.Popen, timeout: float = 60.0) -> int:
+def _wait_for(url: str, n: int, proc: subprocess.Popen, timeout: float = 60.0,
+              poll_s: float = 0.05) -> int:
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
         k = _done(url)
         if k >= n:
             return k
         assert proc.poll() is None, proc.communicate()
-        time.sleep(0.05)
+        time.sleep(poll_s)
     raise AssertionError(f"the child build did not reach {n} batches in {timeout} s")
 
 
@@ -98,13 +99,18 @@ def test_a_second_build_of_the_same_map_refuses_then_resumes(kind, tmp_path, req
     url = db_url(kind, tmp_path, request)
     proc = _child(url, sleep_s=0.2)
     try:
-        _wait_for(url, 1, proc)
+        k = _wait_for(url, 1, proc)
+        _wait_for(url, k + 1, proc, poll_s=0.002)
+        # just after a commit the child sleeps 0.2 s in on_batch, outside any transaction:
+        # freeze it there (it keeps its build lock) so every row count is the refusal's alone
+        os.kill(proc.pid, signal.SIGSTOP)
         store = open_store(url)
-        before = store.table_counts()["batch_done"]
+        before, rows = store.table_counts(), store.dump()
         with pytest.raises(CapmapBusy, match="another build of this map"):
             build_map(url, SPEC, batch_voxels=BATCH, progress=False)
-        # the refusal wrote nothing (the child may have committed more in the meantime)
-        assert store.table_counts()["batch_done"] >= before
+        assert store.table_counts() == before  # the refusal wrote nothing, in any table
+        assert store.dump() == rows
+        os.kill(proc.pid, signal.SIGCONT)
     finally:
         proc.kill()
         proc.wait(timeout=30)
