@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.multibody.tree import PrismaticJoint, SpatialInertia, UnitInertia
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
@@ -110,3 +111,37 @@ def test_hanging_cable_pulls_the_gripper_with_its_weight() -> None:
     assert abs(vz) < 0.01, vz
     pts = cable.GetOutputPort("points").Eval(cable.GetMyContextFromRoot(ctx)).reshape(-1, 3)
     assert pts[-1, 2] < z - 0.95 * p.length  # it hangs below the gripper
+
+
+def test_cable_held_at_both_ends_shares_its_weight() -> None:
+    """Two plant bodies (welded, 0.8 m apart) hold the ends of a 0.9 m cable: settled, the two
+    vertical reactions add up to the cable's weight (1 %), the horizontal ones cancel (the
+    catenary's constant horizontal tension) and are not zero."""
+    p = CableParams(youngs_modulus=2e6, n=10, damping=0.2)
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlantSceneGraph(builder, time_step=1e-3)
+    bodies = []
+    for k, x in enumerate((0.0, 0.8)):
+        b = plant.AddRigidBody(f"holder{k}", SpatialInertia.SolidBoxWithMass(0.5, .05, .05, .05))
+        plant.WeldFrames(plant.world_frame(), b.body_frame(), RigidTransform([x, 0.0, 1.0]))
+        bodies.append(b)
+    plant.Finalize()
+    s = np.linspace(0.0, 1.0, p.n)
+    sag = 0.173  # parabola of span 0.8 m and arc length ~0.9 m: span + 8 sag^2 / (3 span)
+    x0 = np.c_[0.8 * s, np.zeros(p.n), 1.0 - 4.0 * sag * s * (1.0 - s)]
+    cable = builder.AddSystem(CableSystem(p, x0, [Attachment(0, int(bodies[0].index())),
+                                                  Attachment(-1, int(bodies[1].index()))]))
+    builder.Connect(plant.get_body_poses_output_port(), cable.GetInputPort("body_poses"))
+    builder.Connect(plant.get_body_spatial_velocities_output_port(),
+                    cable.GetInputPort("body_spatial_velocities"))
+    builder.Connect(cable.GetOutputPort("spatial_forces"),
+                    plant.get_applied_spatial_force_input_port())
+    sim = Simulator(builder.Build())
+    ResetIntegratorFromFlags(sim, "semi_explicit_euler", 4e-4)
+    sim.AdvanceTo(1.0)
+    forces = cable.GetOutputPort("spatial_forces").Eval(
+        cable.GetMyContextFromRoot(sim.get_context()))
+    f = np.array([F.F_Bq_W.translational() for F in forces])
+    weight = p.total_mass * p.gravity
+    assert f[:, 2].sum() == pytest.approx(-weight, rel=0.01)
+    assert abs(f[0, 0] + f[1, 0]) < 0.01 * weight and f[0, 0] > 0.05 * weight  # pulled inward
