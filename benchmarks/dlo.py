@@ -11,7 +11,9 @@
   the cable), wall clock after the build and the first reset.
 
 Ratios: ``dt_ratio_rule_to_thesis_median`` (the rule's median explicit step / 5 us) and
-``env_real_time_ratio`` (simulated / wall seconds of the env). Quick mode: 200 samples over 5 ms, 10 env steps; full: 400 samples over 20 ms, 60 env steps.
+``env_real_time_ratio`` (simulated / wall seconds of the env).
+
+Quick mode: 200 samples over 5 ms, 10 env steps; full: 400 samples over 20 ms, 60 env steps.
 """
 
 from __future__ import annotations
