@@ -18,7 +18,13 @@ single lumen 1.25 mm, single lumen with burrs), each through the workflow's cut-
 branch alone (pick, align, re-pick, spiral into the cutter's block, cut, microscope, bin).
 Metrics per kind: outcome, centring / focus iterations, final F_c; the headline keys are those
 of the double-lumen hose (Fig. 1.23a) and ``burr_case_detected`` (the burr hose rejected by
-the inspection's defect, not accepted).
+the inspection's defect, not accepted). The focus metric is labelled
+(``microscope_sim.focus_metric_labels``): ``final_focus_metric_by_kind`` (double and single
+lumen), ``final_focus_metric_calibrated_on`` (the simulated optics were tuned so the single
+lumen lands just above T_f = 400, as it passes in the thesis's Fig. 1.23b) and the thesis's
+F_c = 406.98 (``thesis_final_focus_metric``) only beside ``double_lumen_final_focus_metric``,
+with a note: it is the thesis's double-lumen value and the simulation's (~ 575) is no
+prediction of it.
 """
 
 from __future__ import annotations
@@ -41,6 +47,7 @@ from ura.systems.hose.microscope_cell import (
     microscope_frame,
 )
 from ura.systems.hose.microscope_control import AutofocusParams
+from ura.systems.hose.microscope_sim import focus_metric_labels
 from ura.systems.hose.workflow import WorkflowSupervisor, outcome_name
 
 from ..app import AppDiagram, add_logger
@@ -123,8 +130,11 @@ def inspect_metrics(data: dict[str, np.ndarray], kinds: list[str]) -> dict[str, 
     head = per.get("double", next(iter(per.values())))
     out: dict[str, Any] = {"centring_iterations": head["centring_iterations"],
                            "focus_iterations": head["focus_iterations"],
-                           "final_focus_metric": head["final_focus_metric"],
-                           "thesis_final_focus_metric": 406.98}
+                           "final_focus_metric": head["final_focus_metric"]}
+    # every clean kind's F_c, what the optics were calibrated on (the single lumen just above
+    # T_f), the thesis's 406.98 only beside the double-lumen value, noted as no prediction
+    out.update(focus_metric_labels({k: p["final_focus_metric"] for k, p in per.items()
+                                    if k in ("double", "single")}))
     if "single_burr" in per:
         out["burr_case_detected"] = per["single_burr"]["outcome"] == "rejected"
     out["per_kind"] = per

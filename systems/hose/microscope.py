@@ -20,11 +20,17 @@ distance (7.8 um per px; the 2.5 / 3.2 mm sections span 320 / 410 px); 8-bit int
 blue hose at grey ~80 on a white (255) backlight; an aperture of 0.25 mm (f = 10 mm at f/40: the
 blur disk is 2.9 px at 10 mm and 7.6 px at 30 mm of defocus), an in-focus point spread sigma_0 =
 0.2 px, and Gaussian read noise of 4 DN per channel (its floor in F: 20 x 0.45 x 4^2 ~ 140).
-Measured (``microscope_sim.focus_curve``): in focus (within +-2 mm) F ~ 405-420 for the single-
-lumen section and ~ 575-585 for the double-lumen one, 280 / 380 at 5 mm, 115 / 140 at 10 mm and
-~ 70 at 30 mm, so T_f = 400 is passed only in focus and, for the single lumen, just above T_f
-as on the thesis's images (final F_c = 406.98). A real microscope's T_f has to be set the same
-way, from its own in-focus and defocused frames.
+
+What was calibrated, on which hose, and why: these optics were tuned on the SINGLE-lumen section
+(1.25 mm) so that, in focus, it lands just above T_f (F ~ 405-420): the thesis's single-lumen
+samples pass Algorithm 2 (Fig. 1.23b), so the single lumen must cross T_f in focus and only in
+focus. With the same optics the DOUBLE-lumen section (1.6 mm: more edge pixels) gives F ~ 575-585
+in focus. The thesis's F_c = 406.98 (Fig. 1.23a, Sec. 1.3.5) is the DOUBLE-lumen hose's final
+value: this simulation does not reproduce it (~ 575 against 407), and the single lumen's ~ 410 is
+a calibration target, not a prediction of 406.98. Measured (``microscope_sim.focus_curve``),
+single / double lumen: in focus (within +-2 mm) ~ 405-420 / ~ 575-585, 280 / 380 at 5 mm,
+115 / 140 at 10 mm and ~ 70 at 30 mm, so T_f = 400 is passed only in focus. A real microscope's
+T_f has to be set the same way, from its own in-focus and defocused frames.
 """
 
 from __future__ import annotations

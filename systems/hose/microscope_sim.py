@@ -304,11 +304,38 @@ def focus_curve(kind: str, dz: list[float] | np.ndarray, optics: MicroscopeOptic
     return np.array(out)
 
 
+#: what the simulated optics' F scale was calibrated on (see :mod:`.microscope`)
+FOCUS_CALIBRATED_ON = ("single lumen just above T_f (in focus F ~ 405-420 > 400, as the "
+                       "thesis's single-lumen samples pass, Fig. 1.23b)")
+THESIS_DOUBLE_LUMEN_F_C = 406.98  # Fig. 1.23a: the double-lumen hose's final F_c
+
+
+def focus_metric_labels(final_by_kind: dict[str, float]) -> dict:
+    """The labelled focus-metric keys of a JSON result from each kind's final F_c (Eq. 1.16).
+
+    ``final_focus_metric_by_kind`` (rounded), ``final_focus_metric_calibrated_on``; where the
+    double lumen ran, ``thesis_final_focus_metric`` (406.98) beside its value with a note.
+    """
+    out: dict = {"final_focus_metric_by_kind": {k: round(float(v), 2)
+                                                for k, v in final_by_kind.items()},
+                 "final_focus_metric_calibrated_on": FOCUS_CALIBRATED_ON}
+    if "double" in final_by_kind:
+        out["double_lumen_final_focus_metric"] = round(float(final_by_kind["double"]), 2)
+        out["thesis_final_focus_metric"] = THESIS_DOUBLE_LUMEN_F_C
+        out["thesis_final_focus_metric_note"] = (
+            "the thesis's double-lumen F_c (Fig. 1.23a); the simulated optics were calibrated on "
+            "the single lumen, so the double-lumen value beside it is not a prediction of it")
+    return out
+
+
 def run_inspection_suite(record_frames: bool = False) -> dict:
     """The thesis's three cases (Sec. 1.3.5): double lumen, single lumen, burred single lumen.
 
-    Returns the ``hose_cut_and_inspect`` JSON keys (for the double-lumen hose, the thesis's
-    F_c = 406.98 case) plus ``cases`` with each case's summary.
+    Returns the ``hose_cut_and_inspect`` JSON keys (the headline iterations and
+    ``final_focus_metric`` are the double-lumen hose's, Fig. 1.23a's case), both clean hoses'
+    final F_c (``final_focus_metric_by_kind``), what the optics were calibrated on (the single
+    lumen just above T_f, :mod:`.microscope`), the thesis's 406.98 beside the double-lumen value
+    with a note that it is not a prediction, plus ``cases`` with each case's summary.
     """
     res = {k: run_cut_and_inspect_sim(k, record_frames=record_frames)
            for k in ("double", "single", "single_burr")}
@@ -316,6 +343,7 @@ def run_inspection_suite(record_frames: bool = False) -> dict:
     return {"centring_iterations": d.centring_iterations,
             "focus_iterations": d.focus_iterations,
             "final_focus_metric": round(d.final_focus_metric, 2),
+            **focus_metric_labels({k: res[k].final_focus_metric for k in ("double", "single")}),
             "burr_case_detected": res["single_burr"].status == "failed"
             and bool(res["single_burr"].quality and res["single_burr"].quality.burr),
             "clean_cases_passed": d.status == "passed" and res["single"].status == "passed",
