@@ -53,6 +53,16 @@ def _matmul4(a, b, out):
 
 
 @nb.njit(cache=True)
+def _rigidmul(a, b, out):
+    """out = a b for rigid transforms (last rows [0, 0, 0, 1]): the top 3 x 4 block only."""
+    for i in range(3):
+        for j in range(4):
+            acc = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j]
+            out[i, j] = acc + a[i, 3] if j == 3 else acc
+    out[3, 0], out[3, 1], out[3, 2], out[3, 3] = 0.0, 0.0, 0.0, 1.0
+
+
+@nb.njit(cache=True)
 def _ad(T, s, out):
     """out (6,) = Ad_T s: omega' = R omega, v' = p x (R omega) + R v."""
     w0 = T[0, 0] * s[0] + T[0, 1] * s[1] + T[0, 2] * s[2]
@@ -127,7 +137,10 @@ def _det6(A):
 
 @nb.njit(cache=True)
 def _space_jacobian(q, screws, J, T, E, tmp, col):
-    """J (6, n) space Jacobian: column i = Ad_{prod_{k<i} e^[S_k] q_k} S_i (no tool pose)."""
+    """J (6, n) = Ad_{e^-[S_1] q_1} J_s(q): the space Jacobian (column i = Ad_{prod_{k<i}
+    e^[S_k] q_k} S_i) seen from the frame turned with joint 1, i.e. joint 1's exponential
+    left out (S_1 is invariant under its own exponential). Same det(J J^T) as J_s and J_b
+    (det Ad = 1), one exponential fewer."""
     n = q.shape[0]
     for i in range(4):
         for j in range(4):
@@ -136,9 +149,9 @@ def _space_jacobian(q, screws, J, T, E, tmp, col):
         _ad(T, screws[i], col)
         for r in range(6):
             J[r, i] = col[r]
-        if i + 1 < n:
+        if 0 < i < n - 1:
             _exp6(screws[i], q[i], E)
-            _matmul4(T, E, tmp)
+            _rigidmul(T, E, tmp)
             T[:, :] = tmp
 
 
@@ -147,8 +160,9 @@ def manipulability(qs, screws, home):
     """(S,) Yoshikawa m = sqrt(det(J_b J_b^T)) (Eq. 3.91) for qs (S, n) [rad].
 
     J_b = Ad_{T^-1} J_s with det(Ad) = 1, so det(J_b J_b^T) = det(J_s J_s^T): the kernel
-    uses the space Jacobian, and for n = 6 m = |det J_s| (no Gram matrix). ``home`` is not
-    needed for the index (kept for the signature's symmetry with :func:`body_jacobians`).
+    uses the space Jacobian (without joint 1's exponential, see :func:`_space_jacobian`),
+    and for n = 6 m = |det J| (no Gram matrix). ``home`` is not needed for the index (kept
+    for the signature's symmetry with :func:`body_jacobians`).
     """
     s_count, n = qs.shape
     out = np.empty(s_count)
