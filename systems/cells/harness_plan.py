@@ -105,6 +105,11 @@ def _quat(R: np.ndarray) -> np.ndarray:
     return q if q[0] >= 0 else -q
 
 
+def tool_quaternion(R: np.ndarray) -> np.ndarray:
+    """wxyz quaternion (w >= 0) of a (3, 3) rotation."""
+    return _quat(R)
+
+
 def _tool_rotation(direction: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Tool z = -up, tool x = ``direction`` projected on the bench plane."""
     z = -up / np.linalg.norm(up)
@@ -371,4 +376,5 @@ def _tape(cfg: HarnessConfig, op: Operation, t: float):
     return b.trajectory(), {"clip": op.clip, "tape_frame": T.tolist()}
 
 
-__all__ = ["HarnessPlanError", "PlannedOp", "grasp_point", "plan_harness", "taping_frame"]
+__all__ = ["HarnessPlanError", "PlannedOp", "grasp_point", "plan_harness", "taping_frame",
+           "tool_quaternion"]

@@ -1,0 +1,336 @@
+"""The harness cell's surroundings as seen by the controller (thesis Sec. 1.2.2, 1.2.4-1.2.5):
+the connector in its holder, the wires at the clips, the taping points, and the inspection.
+
+The plant holds the arms only (no finger / gun / wire bodies); these models act on what the
+arms' measured TCPs do, and nothing of them acts back on the plant:
+
+* **Holder fins** (Sec. 1.2.2, Fig. 1.7): the connector, grasped, is pulled along the holder's
+  track (s [m] from the track's start, along the pull axis). Force on the wires::
+
+      F(s) = F_g                                        s < s_e - FIN_ENGAGE
+           = F_g + F_fin (s - s_e + FIN_ENGAGE) / (FIN_ENGAGE - FIN_PASS)   fins deflect
+           = F_g                                        s_e - FIN_PASS <= s < s_e (locked)
+           = F_g + K_STOP (s - s_e)                     s >= s_e: the cage's end stop
+
+  with s_e = the track length, F_fin the holder's FEA fin force (~15 N 6-pin, ~11 N 10/11-pin),
+  F_g the guides' friction. The connector is locked once s passed s_e - FIN_PASS (the teeth
+  are behind the fins). The tactile indicator (Eq. 1.4, the shear centroid displacement) is
+  modelled as F / K_TACTILE with K_TACTILE = 17.5 N / 0.2 mm (the thesis: the 0.2 mm threshold
+  corresponds to 15-20 N, Fig. 1.11c): the fins' peak stays under the threshold, the end stop
+  passes it. Above ``SLIP_FORCE`` (30 N, the thesis's slipping limit) the grasp slips and the
+  connector stays where it was.
+* **Wires at the clips** (Fig. 1.8c): for every (route, clip) pass the TCP's crossing of the
+  clip's y-z plane (clip frame) is recorded; the wire bundle (diameter d sqrt(n) of its n wires)
+  is captured by the V-entry when |y| <= entry/2 - r and z <= ENTRY_TOP, and pulled past the
+  tab into the seat by the routing tension when also |y| <= width/2 - r and z <= SEAT_PULL;
+  captured but not seated, it rests on the retention tab; otherwise the clip is missed.
+  ``unseated_clips`` (fault injection) makes the tab catch a captured bundle there.
+* **Push** (Sec. 1.2.5): a TCP at the clip (|x| <= length/2 + 4 mm) lower than
+  -PUSH_DEPTH + PUSH_TOL seats the bundles resting on that clip's tab.
+* **Tape**: the auxiliary TCP's closest distance to the gun frame of each tape op.
+
+:class:`HarnessInspector` renders the wires where they ended up as a synthetic top-down depth
+cloud (:func:`~.harness_inspect.synthetic_cloud`) at the schedule's inspection times and runs
+:func:`~.harness_inspect.inspect_clips` on it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
+
+from .harness_config import HarnessConfig
+from .harness_inspect import ClipCompartment, inspect_clips, synthetic_cloud
+from .harness_model import board_extent
+from .harness_plan import PUSH_DEPTH, TRACK_LENGTH, PlannedOp, taping_frame
+
+F_GUIDE = 1.0  # [N] friction of the guiding elements (assumed)
+FIN_ENGAGE = 0.006  # [m] before the track's end where the fins start to deflect (assumed)
+FIN_PASS = 0.002  # [m] before the end where the teeth pass the fins: locked (assumed)
+K_STOP = 20e3  # [N/m] the cage's end stop with the wires' and grasp's compliance (assumed)
+K_TACTILE = 17.5 / 0.2e-3  # [N/m] force per indicator displacement (Fig. 1.11c: 0.2 mm ~ 17.5 N)
+SLIP_FORCE = 30.0  # [N] (Sec. 1.2.5)
+ENTRY_TOP = 0.008  # [m] height of the V-entry above the tab
+SEAT_PULL = 0.002  # [m] TCP height above the tab up to which the tension seats the wires
+PUSH_TOL = 0.0015  # [m]
+END_TOL = 0.001  # [m] a TCP this close to a clip's y-z plane has reached it
+SEATED, ON_TAB, MISSED = 1.0, 2.0, 3.0
+_INS, _PASS, _CLIP = 5, 5, 2  # state entries per insert, per pass, per clip
+
+
+def fin_force(s: float, fin: float) -> float:
+    """Force F(s) [N] on the grasped wires at pull depth s [m] (module docstring)."""
+    s_e = TRACK_LENGTH
+    if s < s_e - FIN_ENGAGE:
+        return F_GUIDE
+    if s < s_e - FIN_PASS:
+        return F_GUIDE + fin * (s - s_e + FIN_ENGAGE) / (FIN_ENGAGE - FIN_PASS)
+    if s < s_e:
+        return F_GUIDE
+    return F_GUIDE + K_STOP * (s - s_e)
+
+
+@dataclass(frozen=True)
+class Pass:
+    """A route's bundle through one clip."""
+
+    op: int  # plan index of the route
+    clip: str
+    offset: float  # [m] the route's lateral offset
+    diameter: float  # [m] of the bundle
+
+
+class _Layout:
+    """Offsets of the world state's blocks."""
+
+    def __init__(self, inserts: list[int], passes: list[Pass], clips: tuple[str, ...],
+                 tapes: list[int]) -> None:
+        self.inserts, self.passes, self.clips, self.tapes = inserts, passes, clips, tapes
+        self.ins0 = 0
+        self.pass0 = self.ins0 + _INS * len(inserts)
+        self.clip0 = self.pass0 + _PASS * len(passes)
+        self.tape0 = self.clip0 + _CLIP * len(clips)
+        self.size = self.tape0 + len(tapes)
+
+    def x0(self) -> np.ndarray:
+        x = np.zeros(self.size)
+        for i in range(len(self.passes)):
+            x[self.pass0 + _PASS * i] = np.nan  # previous clip-frame x of the TCP
+        x[self.clip0:self.tape0:_CLIP] = np.inf  # lowest push height at each clip
+        x[self.tape0:] = np.inf
+        return x
+
+    def insert(self, x: np.ndarray, i: int) -> np.ndarray:
+        """[s, F, peak F, locked, slipped] of insert i (a view)."""
+        return x[self.ins0 + _INS * i:self.ins0 + _INS * (i + 1)]
+
+    def pass_(self, x: np.ndarray, j: int) -> np.ndarray:
+        """[prev x, status, y, z, crossed] of pass j (a view)."""
+        return x[self.pass0 + _PASS * j:self.pass0 + _PASS * (j + 1)]
+
+    def clip(self, x: np.ndarray, c: int) -> np.ndarray:
+        """[lowest TCP z at the clip, pushes that seated something] (a view)."""
+        return x[self.clip0 + _CLIP * c:self.clip0 + _CLIP * (c + 1)]
+
+
+def passes_of(cfg: HarnessConfig, plans: list[PlannedOp]) -> list[Pass]:
+    out = []
+    for p in plans:
+        if p.op.op != "route":
+            continue
+        b = cfg.branches[p.op.branch]
+        first, last = p.op.wires or (0, b.pins - 1)
+        d = b.wire_diameter * math.sqrt(last - first + 1)
+        out += [Pass(p.index, c, p.op.offset, d) for c in p.info["clips"]]
+    return out
+
+
+class HarnessWorld(LeafSystem):
+    """Inputs ``manipulation.tcp`` / ``auxiliary.tcp`` (3,) [m] measured TCPs, ``active`` (3,)
+    (:class:`~.harness_exec.HarnessExecutor`). Outputs ``indicator`` (1,) [m], ``state`` (the
+    world state vector, :class:`_Layout`), ``force`` (1,) [N] on the grasped wires."""
+
+    def __init__(self, cfg: HarnessConfig, plans: list[PlannedOp], clip_frames: dict,
+                 period: float, unseated_clips: tuple[str, ...] = (),
+                 compartment: ClipCompartment | None = None) -> None:
+        super().__init__()
+        self.cfg, self.plans = cfg, plans
+        self.c = compartment or ClipCompartment()
+        self.frames = clip_frames
+        self.unseated = set(unseated_clips)
+        inserts = [p.index for p in plans if p.op.op == "insert"]
+        tapes = [p.index for p in plans if p.op.op == "tape"]
+        self.layout = _Layout(inserts, passes_of(cfg, plans), tuple(clip_frames), tapes)
+        self._gun = {p.index: taping_frame(cfg, p.op)[:3, 3] for p in plans if p.op.op == "tape"}
+        self._x = self.DeclareDiscreteState(self.layout.x0())
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self._tcp = {a: self.DeclareVectorInputPort(f"{a}.tcp", 3)
+                     for a in ("manipulation", "auxiliary")}
+        self._active = self.DeclareVectorInputPort("active", 3)
+        self.DeclareVectorOutputPort("indicator", 1, self._indicator, {self.xd_ticket()})
+        self.DeclareVectorOutputPort("force", 1, self._force, {self.xd_ticket()})
+        self.DeclareVectorOutputPort(
+            "state", self.layout.size,
+            lambda c, o: o.SetFromVector(c.get_discrete_state(self._x).get_value()),
+            {self.xd_ticket()})
+
+    def _current_force(self, x: np.ndarray) -> float:
+        return max((self.layout.insert(x, i)[1] for i in range(len(self.layout.inserts))),
+                   default=0.0)
+
+    def _force(self, c: Context, out: BasicVector) -> None:
+        out.SetFromVector([self._current_force(c.get_discrete_state(self._x).get_value())])
+
+    def _indicator(self, c: Context, out: BasicVector) -> None:
+        out.SetFromVector([self._current_force(c.get_discrete_state(self._x).get_value())
+                           / K_TACTILE])
+
+    def _update(self, c: Context, xd: DiscreteValues) -> None:
+        x = c.get_discrete_state(self._x).get_value().copy()
+        op, corr, tau = self._active.Eval(c)
+        p = self._tcp["manipulation"].Eval(c)
+        L = self.layout
+        for i in range(len(L.inserts)):
+            L.insert(x, i)[1] = 0.0  # the force acts only while the connector is grasped
+        if op >= 0:
+            plan = self.plans[int(op)]
+            kind = plan.op.op
+            if kind == "insert":
+                self._insert(x, plan, p, tau)
+            elif kind == "route":
+                self._route(x, plan, p)
+            elif kind == "push":
+                self._push(x, plan.op.clip, p)
+            else:
+                j = L.tapes.index(plan.index)
+                d = np.linalg.norm(self._tcp["auxiliary"].Eval(c) - self._gun[plan.index])
+                x[L.tape0 + j] = min(x[L.tape0 + j], d)
+        elif corr >= 0:
+            self._push(x, L.clips[int(corr)], p)
+        xd.set_value(self._x, x)
+
+    def _insert(self, x: np.ndarray, plan: PlannedOp, p: np.ndarray, tau: float) -> None:
+        info = plan.info
+        st = self.layout.insert(x, self.layout.inserts.index(plan.index))
+        if not info["pull_start_s"] <= tau <= info["pull_end_s"] or st[4] > 0.5:
+            return
+        start = plan.trajectory.evaluate(np.array([info["pull_start_s"]])).p[0]
+        s = max(float(np.dot(p - start, np.asarray(info["pull_direction"]))), st[0])
+        F = fin_force(s, info["fin_force_N"])
+        if F > SLIP_FORCE:
+            st[4] = 1.0  # the wires slip out of the fingers; the connector stays
+            return
+        st[0], st[1], st[2] = s, F, max(st[2], F)
+        if s >= TRACK_LENGTH - FIN_PASS:
+            st[3] = 1.0
+
+    def _route(self, x: np.ndarray, plan: PlannedOp, p: np.ndarray) -> None:
+        c = self.c
+        for j, ps in enumerate(self.layout.passes):
+            if ps.op != plan.index:
+                continue
+            st = self.layout.pass_(x, j)
+            X = self.frames[ps.clip]
+            pc = X[:3, :3].T @ (p - X[:3, 3])
+            # through the clip's y-z plane, or onto it (a route ends at its last clip)
+            crossed = (np.isfinite(st[0]) and st[0] * pc[0] <= 0.0 and st[0] != pc[0]) or (
+                abs(pc[0]) <= END_TOL)
+            st[0] = pc[0]
+            if not crossed or st[4] > 0.5 or abs(pc[1]) > c.length * 3:
+                continue
+            r = ps.diameter / 2
+            st[2], st[3], st[4] = pc[1], pc[2], 1.0
+            if abs(pc[1]) <= c.entry_width / 2 - r and pc[2] <= ENTRY_TOP:
+                seat = abs(pc[1]) <= c.width / 2 - r and pc[2] <= SEAT_PULL
+                st[1] = ON_TAB if (not seat or ps.clip in self.unseated) else SEATED
+            else:
+                st[1] = MISSED
+
+    def _push(self, x: np.ndarray, clip: str, p: np.ndarray) -> None:
+        X = self.frames[clip]
+        pc = X[:3, :3].T @ (p - X[:3, 3])
+        k = self.layout.clips.index(clip)
+        st = self.layout.clip(x, k)
+        if abs(pc[0]) > self.c.length / 2 + 0.004:
+            return
+        st[0] = min(st[0], pc[2])
+        if pc[2] <= -PUSH_DEPTH + PUSH_TOL:
+            seated = False
+            for j, ps in enumerate(self.layout.passes):
+                pj = self.layout.pass_(x, j)
+                if ps.clip == clip and pj[1] == ON_TAB:
+                    pj[1], seated = SEATED, True
+            st[1] += 1.0 if seated else 0.0
+
+
+def wire_polylines(layout: _Layout, x: np.ndarray, frames: dict,
+                   compartment: ClipCompartment) -> tuple[list[np.ndarray], list[float]]:
+    """World centre lines (a 12 cm straight piece through each clip) and diameters of every
+    bundle where the world state says it is."""
+    c, lines, diams = compartment, [], []
+    for j, ps in enumerate(layout.passes):
+        st = layout.pass_(x, j)
+        if st[4] < 0.5:
+            continue
+        r = ps.diameter / 2
+        y = float(np.clip(st[2], -(c.width / 2 - r), c.width / 2 - r))
+        if st[1] == SEATED:
+            z = 0.5 * (c.seat_low + c.seat_high)
+        elif st[1] == ON_TAB:
+            z = r + 0.5 * c.tab_clearance
+        else:  # beside the clip, on the board
+            y = math.copysign(max(abs(st[2]), c.width / 2 + c.wall + r), st[2] or 1.0)
+            z = -frames[ps.clip][2, 3] + r
+        local = np.array([[-0.06, y, z], [0.06, y, z]])
+        X = frames[ps.clip]
+        lines.append(local @ X[:3, :3].T + X[:3, 3])
+        diams.append(ps.diameter)
+    return lines, diams
+
+
+class HarnessInspector(LeafSystem):
+    """At each inspection time (first update at or after it): the synthetic cloud of the world
+    state, inspected per clip. Input ``world_state``; outputs ``failed`` (C,) of the latest
+    inspection (1 = failed, only clips some route passes), ``probabilities`` (2 C,) of the
+    first and the second inspection (NaN before / for clips no route passes)."""
+
+    def __init__(self, world: HarnessWorld, times: tuple[float, float], period: float,
+                 noise_std: float = 0.2e-3, seed: int = 0) -> None:
+        super().__init__()
+        self.world, self.times = world, times
+        self.noise, self.seed = noise_std, seed
+        cfg = world.cfg
+        lo, hi = board_extent(cfg)
+        B = cfg.bench.matrix()
+        corners = np.array([[lo[0], lo[1], 0, 1], [hi[0], hi[1], 0, 1]]) @ B.T
+        self.bench_xy = ((min(corners[:, 0]), max(corners[:, 0])),
+                         (min(corners[:, 1]), max(corners[:, 1])))
+        self.bench_z = float(B[2, 3])
+        nc = len(world.layout.clips)
+        self._routed = np.array([any(p.clip == c for p in world.layout.passes)
+                                 for c in world.layout.clips])
+        # state: [done (2), failed (C), p (2 C)]
+        self._x = self.DeclareDiscreteState(np.concatenate([np.zeros(2 + nc),
+                                                             np.full(2 * nc, np.nan)]))
+        self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
+        self._w = self.DeclareVectorInputPort("world_state", world.layout.size)
+        self.DeclareVectorOutputPort(
+            "failed", max(nc, 1),
+            lambda c, o: o.SetFromVector(self._state(c)[2:2 + max(nc, 1)]), {self.xd_ticket()})
+        self.DeclareVectorOutputPort(
+            "probabilities", 2 * nc,
+            lambda c, o: o.SetFromVector(self._state(c)[2 + nc:]), {self.xd_ticket()})
+
+    def _state(self, c: Context) -> np.ndarray:
+        return c.get_discrete_state(self._x).get_value()
+
+    def inspect(self, world_state: np.ndarray, k: int) -> np.ndarray:
+        """(C,) probabilities of the clips (NaN where no route passes)."""
+        w = self.world
+        lines, diams = wire_polylines(w.layout, world_state, w.frames, w.c)
+        cloud = synthetic_cloud(w.frames, lines, diams, self.bench_z, self.bench_xy,
+                                noise_std=self.noise, rng=np.random.default_rng(self.seed + k),
+                                compartment=w.c)
+        frames = {c: w.frames[c] for c, r in zip(w.layout.clips, self._routed, strict=True)
+                  if r}
+        res = inspect_clips(cloud, frames)
+        return np.array([res[c].probability if c in res else np.nan for c in w.layout.clips])
+
+    def _update(self, c: Context, xd: DiscreteValues) -> None:
+        x = self._state(c).copy()
+        t = c.get_time()
+        nc = len(self.world.layout.clips)
+        for k, tk in enumerate(self.times):
+            if x[k] < 0.5 and t >= tk:
+                p = self.inspect(self._w.Eval(c), k)
+                x[k] = 1.0
+                x[2 + nc + k * nc:2 + nc + (k + 1) * nc] = p
+                x[2:2 + nc] = np.where(self._routed, (np.nan_to_num(p, nan=1.0) < 0.5), 0.0)
+        xd.set_value(self._x, x)
+
+
+__all__ = ["K_TACTILE", "SLIP_FORCE", "HarnessInspector", "HarnessWorld", "Pass", "fin_force",
+           "passes_of", "wire_polylines"]

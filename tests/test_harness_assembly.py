@@ -1,0 +1,161 @@
+"""The wire-harness application end to end (thesis Sec. 1.2.5): the plan executed on two UR5s
+as one diagram, the connector pull stopped by the tactile indicator, the wires' seats checked
+by the per-clip inspection and a caught wire re-pushed. The default run uses the first four
+operations of the example (insert B6, route B6 through C1-C3, push C1, tape C2; ~45 s
+simulated); the whole sequence is marked slow."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+
+from ura.diagrams.app import collect_logs
+from ura.diagrams.applications import build_application
+from ura.diagrams.cells.harness import EXAMPLE
+from ura.diagrams.scenario import ScenarioError, load_scenario
+from ura.systems.cells.harness_config import load_harness_config
+from ura.systems.cells.harness_exec import TRANSFER_TIME, build_schedule
+from ura.systems.cells.harness_plan import INDICATOR_STOP, PULL_SPEED, TRACK_LENGTH, plan_harness
+from ura.systems.cells.harness_world import (
+    F_GUIDE,
+    K_TACTILE,
+    SLIP_FORCE,
+    fin_force,
+)
+
+
+def _run(**app: object) -> tuple[dict, object, dict]:
+    scenario = load_scenario("harness_assembly")
+    scenario = dc.replace(scenario, app=dc.replace(scenario.app, **app))
+    built = build_application(scenario)
+    duration = built.extras["schedule"].t_final
+    sim = Simulator(built.diagram)
+    sim.AdvanceTo(duration)
+    data = collect_logs(built, sim.get_context())
+    return built.metrics(data), built, data
+
+
+def test_fin_model_locks_under_the_threshold_and_stops_over_it() -> None:
+    """Both holders' fins peak under the 0.2 mm indicator (no false stop); the cage's end stop
+    passes it well before the 30 N slip limit."""
+    for fin in (15.0, 11.0):
+        s = np.linspace(0.0, TRACK_LENGTH + 0.01, 4001)
+        F = np.array([fin_force(v, fin) for v in s])
+        before_end = s < TRACK_LENGTH
+        assert F[before_end].max() == pytest.approx(F_GUIDE + fin, rel=0.01)
+        assert F[before_end].max() / K_TACTILE < INDICATOR_STOP
+        s_stop = s[np.argmax(F / K_TACTILE > INDICATOR_STOP)]
+        assert TRACK_LENGTH < s_stop < TRACK_LENGTH + 0.002
+        assert fin_force(s_stop, fin) < SLIP_FORCE
+
+
+def test_schedule_parks_one_arm_while_the_other_works() -> None:
+    cfg = load_harness_config(EXAMPLE)
+    plans = plan_harness(cfg)
+    start = {"manipulation": (np.array([0.45, 0.12, 0.25]), np.array([0.0, 1.0, 0.0, 0.0])),
+             "auxiliary": (np.array([0.62, -0.45, 0.25]), np.array([0.0, 1.0, 0.0, 0.0]))}
+    sched = build_schedule(plans, start, {}, max_corrections=0)
+    ops = [s for s in sched.segments if s.kind == "op"]
+    assert [s.plan.index for s in ops] == list(range(len(plans)))
+    for seg in ops:  # while an arm works, the other one is parked (no segment of its own)
+        other = [s for s in sched.segments if s.arm != seg.arm and s.t0 < seg.t1 - 1e-9
+                 and s.t1 > seg.t0 + 1e-9]
+        assert not other
+    parks = [s for s in sched.segments if s.kind == "transfer" and s.plan is None]
+    # an arm switch parks the arm that worked; at the end the last one parks too
+    arms = [p.arm for p in plans]
+    switches = sum(a != b for a, b in zip(arms, arms[1:], strict=False))
+    assert switches == 5 and len(parks) == switches + 1
+    for s in parks:
+        assert np.allclose(s.p1, start[s.arm][0])
+    total = sum(p.tf - p.t0 for p in plans)
+    assert sched.t_final == pytest.approx(total + TRANSFER_TIME * (len(plans) + len(parks))
+                                          + 2 * 0.5, abs=1e-9)
+
+
+def test_subset_with_a_caught_wire_is_inspected_and_re_pushed() -> None:
+    """C2's retention tab catches the routed wires: the first inspection fails C2 only, the
+    corrective push seats them, the final inspection passes every clip."""
+    m, app, data = _run(max_operations=4, unseated_clips=["C2"], max_corrections=1)
+    ops = {o["index"]: o for o in m["operations"]}
+    assert [o["op"] for o in m["operations"]] == ["insert", "route", "push", "tape"]
+    assert all(o["outcome"] == "ok" for o in ops.values()), ops
+    ins = ops[0]
+    assert ins["stopped_on_indicator"]
+    # stopped on the end stop: over the 0.2 mm force, under the slip limit; the overshoot is
+    # the arm's lag behind its command at the pull speed (5 mm/s)
+    assert INDICATOR_STOP * K_TACTILE < ins["peak_force_N"] < SLIP_FORCE
+    assert TRACK_LENGTH * 1e3 < ins["pull_depth_mm"] < TRACK_LENGTH * 1e3 + 1.5
+    stop = data["pull_stops"][-1][0]
+    pull_start = app.extras["plans"][0].info["pull_start_s"]
+    assert (stop - pull_start) * PULL_SPEED == pytest.approx(TRACK_LENGTH, abs=1.5e-3)
+    clips = ops[1]["clips"]
+    assert clips["C1"]["status"] == "seated" and clips["C3"]["status"] == "seated"
+    assert clips["C2"]["status"] == "on_tab"
+    for c in clips.values():  # the TCP passed every clip within a millimetre
+        assert abs(c["y_mm"]) < 1.0 and abs(c["z_mm"]) < 1.0
+    for o in ops.values():
+        assert o["max_tracking_error_mm"] < 3.0
+    assert ops[3]["gun_frame_error_mm"] < 1.0
+    insp = m["inspection"]
+    assert insp["C2"]["first"] < 0.5 and insp["C1"]["first"] > 0.9 and insp["C3"]["first"] > 0.9
+    assert m["corrective_pushes"] == ["C2"]
+    assert all(v["final"] > 0.9 for v in insp.values()), insp
+    assert m["completed"] and m["clips_failed_final"] == []
+
+
+def test_a_short_run_is_not_completed_and_bad_keys_are_named() -> None:
+    scenario = load_scenario("harness_assembly")
+    bad = dc.replace(scenario, app=dc.replace(scenario.app, unseated_clips=["C42"]))
+    with pytest.raises(ScenarioError, match=r"app.unseated_clips: \['C42'\]"):
+        build_application(bad)
+    errors = dc.replace(scenario.app, manipulation="nobody", max_operations=-1).check(scenario)
+    assert any("app.manipulation: 'nobody'" in e for e in errors)
+    assert any("app.max_operations" in e for e in errors)
+    short = dc.replace(scenario, app=dc.replace(scenario.app, max_operations=1))
+    built = build_application(short)
+    sim = Simulator(built.diagram)
+    sim.AdvanceTo(3.0)
+    m = built.metrics(collect_logs(built, sim.get_context()))
+    assert m["operations"][0]["outcome"].startswith("failed: not run to its end")
+    assert not m["completed"]
+
+
+def test_runs_on_the_hardware_station_against_emulated_ur5s() -> None:
+    """``ura hw harness_assembly``'s diagram on the station's LCM ports (both UR5s emulated on
+    memq://; the holder, clips and inspection stay models)."""
+    from pydrake.lcm import DrakeLcm
+
+    from ura.diagrams.run import wait_for_status
+    from ura.systems.hardware.station_emulation import emulators_for_station
+
+    scenario = dc.replace(load_scenario("harness_assembly"), duration=2.5)
+    lcm = DrakeLcm("memq://")
+    built = build_application(scenario, hardware=True, lcm=lcm)
+    emulators = emulators_for_station(built.station, lcm)
+    assert set(emulators) == {"ur5_manip", "ur5_aux"}
+    for emulator in emulators.values():
+        emulator.publish_status()
+    wait_for_status(built)
+    sim = Simulator(built.diagram)
+    sim.Initialize()
+    sim.AdvanceTo(scenario.duration)
+    data = collect_logs(built, sim.get_context())
+    for emulator in emulators.values():
+        assert emulator.num_commands > 100 and not emulator.rejections
+        assert np.isfinite(emulator.q).all()
+    # the manipulation arm moved towards the first operation (transfer of 1.5 s, then down)
+    tcp = data["manipulation.tcp"]
+    assert np.linalg.norm(tcp[-1] - tcp[0]) > 0.05
+
+
+@pytest.mark.slow
+def test_whole_example_harness_completes() -> None:
+    m, _, _ = _run()
+    assert len(m["operations"]) == 12
+    bad = [o for o in m["operations"] if o["outcome"] != "ok"]
+    assert not bad, bad
+    assert m["corrective_pushes"] == [] and m["completed"]
