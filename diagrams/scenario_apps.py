@@ -24,6 +24,7 @@ import typing
 from .scenario_cells import WarehouseFill, WarehouseUnload
 from .scenario_climber import ClimberSpec
 from .scenario_dlo import DloStability
+from .scenario_harness import HarnessAssembly
 from .scenario_hose import HoseCutAndInspect, HoseGoNoGo, HoseQcCell, HoseSpiralSearch
 from .scenario_tactile import TactileSpec
 from .scenario_tp import TaskPrioritySpec
@@ -205,12 +206,12 @@ class Climber(ClimberSpec):
 APP_TYPES: tuple[type, ...] = (JointTrajectory, BaseTracking, TaskPriority, TactileCalibration,
                                ConnectorPull, CableAlignment, GraspAndLift, Climber,
                                HoseSpiralSearch, HoseGoNoGo, HoseQcCell, HoseCutAndInspect,
-                               WarehouseFill, WarehouseUnload, DloStability)
+                               WarehouseFill, WarehouseUnload, DloStability, HarnessAssembly)
 #: The type of a scenario's ``app`` field.
 App = typing.Union[JointTrajectory, BaseTracking, TaskPriority, TactileCalibration,  # noqa: UP007
                    ConnectorPull, CableAlignment, GraspAndLift, Climber,
                    HoseSpiralSearch, HoseGoNoGo, HoseQcCell, HoseCutAndInspect,
-                   WarehouseFill, WarehouseUnload, DloStability]
+                   WarehouseFill, WarehouseUnload, DloStability, HarnessAssembly]
 assert set(typing.get_args(App)) == set(APP_TYPES)
 #: Application name -> its class (the YAML tag is the class name).
 APP_BY_NAME: dict[str, type] = {cls.NAME: cls for cls in APP_TYPES}
