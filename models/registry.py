@@ -415,6 +415,18 @@ def _entries() -> list[ModelInfo]:
             _UraFile("cells/dual_panda_cell.dmd.yaml", ("panda",)),
         ),
         ModelInfo(
+            "harness_cell",
+            "wire-harness pinboard (holders, clips) with two UR5s: ur5_manip and ur5_aux (a "
+            "UR5 stands in for the thesis's Doosan M0609, which has no model package here)",
+            "dual-arm wire-harness assembly: insertion, routing, pushing, spot taping "
+            "(scenario harness_assembly; thesis Sec. 1.2)",
+            ura,
+            "cell",
+            {"ur5_manip": "ur5", "ur5_aux": "ur5"},
+            None,
+            _UraFile("cells/harness_cell.dmd.yaml", ("ur5",)),
+        ),
+        ModelInfo(
             "hand_obstacle",
             "a person's hand (palm, fingers, thumb) on prismatic x/y/z joints from the world",
             "scripted moving obstacle seen by the depth camera (scenario "
