@@ -159,3 +159,52 @@ def test_whole_example_harness_completes() -> None:
     bad = [o for o in m["operations"] if o["outcome"] != "ok"]
     assert not bad, bad
     assert m["corrective_pushes"] == [] and m["completed"]
+
+
+def _world_run(tcp_path, active, unseated=()):
+    """Drive HarnessWorld alone: (K, 3) manipulation TCPs with the (3,) ``active`` vector."""
+    from ura.systems.cells.harness_world import HarnessWorld
+
+    cfg = load_harness_config(EXAMPLE)
+    plans = plan_harness(cfg)
+    frames = {c: cfg.bench.matrix() @ f.matrix() for c, f in cfg.clips.items()}
+    world = HarnessWorld(cfg, plans, frames, period=0.01, unseated_clips=unseated)
+    ctx = world.CreateDefaultContext()
+    sim = Simulator(world, ctx)
+    world.GetInputPort("auxiliary.tcp").FixValue(ctx, np.zeros(3))
+    for k, p in enumerate(tcp_path):
+        world.GetInputPort("manipulation.tcp").FixValue(ctx, p)
+        world.GetInputPort("active").FixValue(ctx, active(k))
+        sim.AdvanceTo(0.01 * (k + 1))
+    return world, ctx.get_discrete_state(0).get_value().copy(), frames
+
+
+def test_world_misses_a_clip_beside_the_route_and_a_push_seats_a_caught_wire() -> None:
+    """B6's route (op 1) through C1: on the clip's axis it seats; 15 mm beside it (outside the
+    20 mm V-entry less the bundle) it misses; caught on the tab, the push of op 2 seats it."""
+    cfg = load_harness_config(EXAMPLE)
+    X = cfg.bench.matrix() @ cfg.clips["C1"].matrix()
+    along = np.linspace(-0.03, 0.03, 61)
+
+    def through(y: float, z: float = 0.0) -> np.ndarray:
+        return (np.column_stack([along, np.full_like(along, y), np.full_like(along, z)])
+                @ X[:3, :3].T + X[:3, 3])
+
+    route = lambda k: np.array([1.0, -1.0, 0.0])  # noqa: E731
+    for y, expected in ((0.0, 1.0), (0.015, 3.0), (0.005, 2.0)):  # seated / missed / on tab
+        world, x, _ = _world_run(through(y), route)
+        L = world.layout
+        j = next(i for i, ps in enumerate(L.passes) if ps.clip == "C1")
+        assert L.pass_(x, j)[1] == expected, (y, L.pass_(x, j))
+        assert abs(L.pass_(x, j)[2] - y) < 1e-3
+    # caught (fault injection), then pushed 5.3 mm below the tab at the clip's side
+    down = np.linspace(0.02, -0.0053, 40)
+    push = X[:3, 3] + np.outer(down, X[:3, 2]) + 0.012 * X[:3, 1]
+    path = np.vstack([through(0.0), push])
+    world, x, _ = _world_run(
+        path, lambda k: np.array([1.0, -1.0, 0.0]) if k < 61 else np.array([2.0, -1.0, 0.0]),
+        unseated=("C1",))
+    L = world.layout
+    j = next(i for i, ps in enumerate(L.passes) if ps.clip == "C1")
+    assert L.pass_(x, j)[1] == 1.0  # seated by the push
+    assert L.clip(x, L.clips.index("C1"))[1] == 1.0

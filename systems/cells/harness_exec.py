@@ -17,8 +17,8 @@ with J the (6, n) spatial Jacobian of the TCP in the world, e_p the position err
 rotation vector of R_ref R^T [rad] (Eq. 4.43), both of the commanded configuration, joint rates
 clipped to ``QDOT_MAX`` and positions to the limits. The connector pull stops when the tactile
 indicator (input, [m]) passes the plan's 0.2 mm threshold (Sec. 1.2.5): the reference is held
-there to the pull's planned end, and the retreat and the next transfer are shifted by the
-remaining pull (blended out over the transfer). All state in the Context: commanded joints,
+there to the pull's planned end, the retreat is shifted by the pull it did not make, and the
+next transfer starts from where the retreat ended. All state in the Context: commanded joints,
 the stop (time, pull offset), the latched list of failed clips.
 """
 
@@ -181,7 +181,8 @@ class HarnessExecutor(LeafSystem):
 
     Inputs: ``manipulation.position_measured``, ``auxiliary.position_measured`` (n,) [rad],
     ``indicator`` (1,) [m] tactile indicator, ``failed_clips`` (C,) 1 = failed (latched at
-    ``t_inspect`` + one period). Outputs: ``<arm>.position_command`` (n,) [rad],
+    ``t_inspect`` + two periods: the inspector has inspected by then). Outputs:
+    ``<arm>.position_command`` (n,) [rad],
     ``<arm>.tcp_measured`` (3,) [m] (FK of the measured joints), ``<arm>.tcp_reference`` (3,)
     [m], ``active`` (3,) = [plan op index or -1, corrective clip index or -1, op local time
     (plan time of the op) or NaN]."""
