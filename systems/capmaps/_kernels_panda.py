@@ -199,10 +199,13 @@ def panda_ik_q7(t, q7, prm, q, ok, fk):
 
 @nb.njit(cache=True, parallel=True)
 def panda_solve(centers, rots, q7s, prm):
-    """q (B, P, 8 Q, 7) [rad], ok (B, P, 8 Q) for every pose and q7 sample (Q = len(q7s))."""
+    """q (B, P, 8 Q, 7) [rad], ok (B, P, 8 Q) for every pose and q7 sample (Q = len(q7s)).
+
+    q is left unwritten (uninitialised) where ok is False: the caller keeps the ok rows.
+    """
     nb_, np_, nq7 = centers.shape[0], rots.shape[0], q7s.shape[0]
     total = nb_ * np_
-    q = np.zeros((nb_, np_, K_PER_Q7 * nq7, 7))
+    q = np.empty((nb_, np_, K_PER_Q7 * nq7, 7))
     ok = np.zeros((nb_, np_, K_PER_Q7 * nq7), dtype=np.bool_)
     nchunks = (total + CHUNK - 1) // CHUNK
     for ch in nb.prange(nchunks):

@@ -224,10 +224,13 @@ def ur_reach_counts(centers, rots, prm):
 
 @nb.njit(cache=True, parallel=True)
 def ur_solve(centers, rots, prm):
-    """q (B, P, 8, 6) [rad] and ok (B, P, 8) bool for every pose and branch."""
+    """q (B, P, 8, 6) [rad] and ok (B, P, 8) bool for every pose and branch.
+
+    q is left unwritten (uninitialised) where ok is False: the caller keeps the ok rows.
+    """
     nb_, np_ = centers.shape[0], rots.shape[0]
     total = nb_ * np_
-    q = np.zeros((nb_, np_, 8, 6))
+    q = np.empty((nb_, np_, 8, 6))
     ok = np.zeros((nb_, np_, 8), dtype=np.bool_)
     nchunks = (total + CHUNK - 1) // CHUNK
     for ch in nb.prange(nchunks):
