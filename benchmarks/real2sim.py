@@ -3,9 +3,15 @@
 
 Identification: the registry Panda with :class:`~ura.systems.identification.excitation.
 HiddenTruth` (Table 3.4's identified friction, a 0.6 kg payload in the hand, link 4 +10 % and
-link 6 -10 % mass), driven along a seeded 5-harmonic Fourier excitation (|qd| <= 1 rad/s,
-+-0.6 rad around the home pose) sampled at 100 Hz, torque noise ``noise_torque_std``
-(0.05 N m), velocity noise 1e-3 rad/s, accelerations estimated from the noisy velocities.
+link 6 -10 % mass), FORWARD-SIMULATED (:func:`~ura.systems.identification.forward.
+simulate_real_robot`: 1 ms discrete Drake plant with the changes on its Context, the
+JointFriction system, the model file's joint damping, a computed-torque controller on the
+nominal model) tracking a seeded 5-harmonic Fourier excitation (|qd| <= 1 rad/s, +-0.6 rad
+around the home pose), logged at 100 Hz with torque noise ``noise_torque_std`` (0.05 N m) and
+velocity noise 1e-3 rad/s; accelerations estimated from the noisy velocities. The recording is
+not made by the fitted model: what separates them (time discretisation, damping, finger joints,
+tracked instead of commanded motion) is listed in that module and keeps the residual somewhat
+above the noise floor. ``sim_*``: the simulation's wall time and tracking error.
 Both methods fit the same recording (:mod:`ura.systems.identification.identify`):
 
 * ``de``: (a) the thesis's stochastic search, scipy ``differential_evolution`` (seed 0, Sobol
@@ -39,11 +45,8 @@ def _identification(quick: bool) -> dict[str, Any]:
 
     from ura.models.registry import add_model
     from ura.systems.hardware.emulators import PANDA_HOME, PANDA_LOWER, PANDA_UPPER
-    from ura.systems.identification.excitation import (
-        HiddenTruth,
-        fourier_excitation,
-        record_real_robot,
-    )
+    from ura.systems.identification.excitation import HiddenTruth
+    from ura.systems.identification.forward import simulate_real_robot
     from ura.systems.identification.identify import (
         identify_de,
         identify_regressor,
@@ -61,16 +64,18 @@ def _identification(quick: bool) -> dict[str, Any]:
     plant.Finalize()
     model = InverseDynamicsModel(plant)
     base = model_base(model, PANDA_LOWER, PANDA_UPPER, num=40 if quick else 200)
-    t = np.arange(0.0, duration, 0.01)
-    q, qd, qdd = fourier_excitation(t, PANDA_HOME, f0=1.0 / duration if not quick else 0.25,
-                                    qd_max=1.0, q_range=0.6, seed=3)
     truth = HiddenTruth()
-    rec = record_real_robot(model, truth, t, q, qd, qdd, tau_noise=noise)
+    rec, info = simulate_real_robot(truth, PANDA_HOME, duration,
+                                    f0=1.0 / duration if not quick else 0.25, qd_max=1.0,
+                                    q_range=0.6, seed=3, tau_noise=noise)
     data = prepare(model, rec, base)
     beta_true = base.beta(truth.pi(model))
     out: dict[str, Any] = {
-        "noise_torque_std": noise, "samples": int(t.size), "record_s": duration,
+        "noise_torque_std": noise, "samples": int(rec.num_samples), "record_s": duration,
         "base_parameters": base.rank, "regressor_build_seconds": data.build_seconds,
+        "recording": "forward simulation (1 ms discrete plant, computed-torque tracking)",
+        "sim_wall_seconds": info["sim_wall_seconds"],
+        "sim_tracking_rms_rad": info["tracking_rms_rad"],
     }
     for name, fn in (("regressor", lambda: identify_regressor(data)),
                      ("de", lambda: identify_de(data, seed=0, **de_opts))):

@@ -10,9 +10,12 @@
 * :class:`HiddenTruth`: what the "real" robot has and the identification does not know: the
   friction of Eq. 3.18 per joint, a payload (point mass in the hand frame) and mass scalings
   of some links (their m, h, I scaled together).
-* :func:`record_real_robot`: the "measured" recording: torques by Drake's inverse dynamics of
-  the hidden robot along the excitation plus friction plus Gaussian sensor noise; q and qd
-  with encoder-level noise.
+* :func:`record_real_robot`: an ALGEBRAIC recording: torques by the identification's own
+  inverse-dynamics model of the hidden robot along the excitation plus the friction function
+  plus Gaussian sensor noise; q and qd with encoder-level noise. The data then lie exactly in
+  the fitted family (an "inverse crime"): use it only for plumbing tests (e.g. distributing the
+  search); accuracy tests and ``ura bench real2sim`` use the forward-simulated recording of
+  :func:`~.forward.simulate_real_robot`.
 """
 
 from __future__ import annotations
@@ -85,7 +88,8 @@ def record_real_robot(
     qd: np.ndarray, qdd: np.ndarray, *, tau_noise: float = 0.05, qd_noise: float = 1e-3,
     q_noise: float = 1e-5, seed: int = 1,
 ) -> Recording:
-    """The measured recording of the hidden robot along (q, qd, qdd) (module docstring).
+    """The algebraic recording of the hidden robot along (q, qd, qdd) (module docstring: the
+    model being fitted made it; not for accuracy claims).
 
     Noise standard deviations: ``tau_noise`` [N m], ``qd_noise`` [rad/s], ``q_noise`` [rad].
     """

@@ -13,6 +13,10 @@ rotational inertia [kg m^2] about the body origin Bo, expressed in B. So::
 where pi stacks the parameters of the identified bodies and tau_fixed is the contribution of
 the bodies kept at their model values (e.g. the fingers).
 
+Gravity is part of it: Drake's ``CalcInverseDynamics`` omits force elements, so the model's
+inverse dynamics is ``CalcInverseDynamics - CalcGravityGeneralizedForces`` (both linear in pi).
+Joint damping of the model file (0.003 N m s/rad on the Panda's arm joints) is not.
+
 **How Y is built** (:meth:`InverseDynamicsModel.regressor`): numerically, from Drake's
 ``MultibodyPlant.CalcInverseDynamics`` on unit parameter perturbations. With the plant
 Context's body parameters at the nominal pi0, column k is
@@ -118,8 +122,8 @@ class InverseDynamicsModel:
 
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                          pi: np.ndarray | None = None) -> np.ndarray:
-        """tau (N, n) [N m] from Drake's CalcInverseDynamics at parameters ``pi`` (default
-        pi0)."""
+        """tau (N, n) [N m] from Drake's CalcInverseDynamics (plus gravity, module docstring)
+        at parameters ``pi`` (default pi0)."""
         self.set_parameters(self.pi0 if pi is None else pi)
         return self._id_all(np.atleast_2d(q), np.atleast_2d(qd), np.atleast_2d(qdd))
 
@@ -136,7 +140,11 @@ class InverseDynamicsModel:
             full_a[self._v_index] = qdd[k]
             plant.SetPositions(ctx, full_q)
             plant.SetVelocities(ctx, full_v)
-            out[k] = plant.CalcInverseDynamics(ctx, full_a, self._forces)[self._v_index]
+            # CalcInverseDynamics leaves out the force elements (gravity): tau_g is added as
+            # the motor torque that holds the arm, -CalcGravityGeneralizedForces (Eq. 3.16's G)
+            tau = (plant.CalcInverseDynamics(ctx, full_a, self._forces)
+                   - plant.CalcGravityGeneralizedForces(ctx))
+            out[k] = tau[self._v_index]
         return out
 
     def regressor(self, q: np.ndarray, qd: np.ndarray,
