@@ -104,3 +104,9 @@ def test_benchmark_quick_json(name: str) -> None:
     assert ratios, f"{name} reports no ratio"
     for path, value in ratios:
         assert value is not None and math.isfinite(value) and value > 0, (path, value)
+    if name == "real2sim":
+        # the identification must reach the noise floor: the regressor fit's residual within
+        # 2x of the recording's torque noise (not only finite; the forward simulation's model
+        # mismatch keeps it ~13 % above the noise, a failed fit is many times above)
+        rmse, noise = result["regressor_torque_rmse"], result["noise_torque_std"]
+        assert 0.5 * noise < rmse < 2.0 * noise, (rmse, noise)
