@@ -7,6 +7,7 @@ simulated); the whole sequence is marked slow."""
 from __future__ import annotations
 
 import dataclasses as dc
+import json
 
 import numpy as np
 import pytest
@@ -122,6 +123,7 @@ def test_a_short_run_is_not_completed_and_bad_keys_are_named() -> None:
     m = built.metrics(collect_logs(built, sim.get_context()))
     assert m["operations"][0]["outcome"].startswith("failed: not run to its end")
     assert not m["completed"]
+    json.dumps(m, allow_nan=False)  # strict JSON: no NaN for the ops not reached
 
 
 def test_runs_on_the_hardware_station_against_emulated_ur5s() -> None:

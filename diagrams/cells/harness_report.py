@@ -90,9 +90,10 @@ def harness_metrics(app: AppDiagram, data: Logs) -> dict[str, Any]:
     t_end = float(data["time"][-1])
     for p in plans:
         window = sched.op_window(p.index)
+        err = _tracking(data, p.arm, window)
         rec: dict[str, Any] = {"index": p.index, "op": p.op.op, "arm": p.arm,
-                               "max_tracking_error_mm": round(1e3 * _tracking(
-                                   data, p.arm, window), 3)}
+                               "max_tracking_error_mm": round(1e3 * err, 3)
+                               if math.isfinite(err) else None}
         if window[1] > t_end + 1e-9:
             rec["outcome"] = (f"failed: not run to its end (it ends at {window[1]:.1f} s, the "
                               f"run at {t_end:.1f} s)")
