@@ -44,3 +44,22 @@ def test_moving_the_gripper_down_towards_the_path_lowers_the_cable(env: DloDepos
     assert 0.06 < z0 - pts[0, 2] < 0.11, (z0, pts[0, 2])
     assert pts[:, 2].min() > env.cfg.plate_z - 0.005  # the plate holds it (penalty: < 5 mm)
     assert np.isfinite(r) and r < 0
+
+
+def test_the_arm_feels_the_cable(env: DloDepositionEnv) -> None:
+    """Two-way coupling through the station's ports: the plant receives the cable's reaction on
+    the end effector's body, pulling down by about the weight of the hanging part (the cable is
+    laid from the end effector down to the plate and along it; the part on the plate rests)."""
+    obs, _ = env.reset(seed=0)
+    for _ in range(4):  # let the cable settle on the plate
+        obs, *_ = env.step(np.zeros(3, np.float32))
+    plant = env._station.plant
+    pc = plant.GetMyContextFromRoot(env._sim.get_context())
+    forces = plant.get_applied_spatial_force_input_port().Eval(pc)
+    assert len(forces) == 1 and int(forces[0].body_index) == env._ee_body
+    n, p = env.base.n, env.params
+    pts = obs[: 3 * n].reshape(n, 3)
+    hanging = np.sum(pts[:, 2] > env.cfg.plate_z + 2 * p.radius) / n  # share of masses in air
+    weight = p.total_mass * 9.81
+    f_z = forces[0].F_Bq_W.translational()[2]
+    assert -1.5 * hanging * weight - 0.05 * weight < f_z < -0.5 * hanging * weight

@@ -18,7 +18,11 @@ port                      kind   meaning
 ``R.torque_measured``     out    (n,) joint torques applied by the actuators [N m]
 ========================  =====  ===========================================================
 
-n is the number of controlled joints (RobotInfo.joint_names, in that order). For every
+n is the number of controlled joints (RobotInfo.joint_names, in that order). The station also
+exports, once, ``body_poses`` / ``body_spatial_velocities`` (out: the plant's lists X_WB, V_WB per
+BodyIndex; hardware: computed from the measured joints) and ``applied_spatial_force`` (in: a list
+of ExternallyAppliedSpatialForce on plant bodies, e.g. a simulated cable held by a gripper;
+ignored on hardware, where the world applies its own forces). For every
 ``cameras`` entry C the station also exports ``C.point_cloud`` (a Drake PointCloud [m] in the
 world frame; simulation: a rendered depth camera; hardware: Drake
 ``lcmt_point_cloud`` messages), and ``moving_obstacles`` are simulated bodies following their
@@ -41,17 +45,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.common.value import AbstractValue
 from pydrake.geometry import Meshcat, MeshcatVisualizer, MeshcatVisualizerParams, Role, SceneGraph
 from pydrake.lcm import DrakeLcm
 from pydrake.math import RigidTransform, RollPitchYaw
 from pydrake.multibody.plant import (
     AddMultibodyPlant,
+    ExternallyAppliedSpatialForce,
     MultibodyPlant,
     MultibodyPlantConfig,
 )
 from pydrake.multibody.tree import JointActuatorIndex, PdControllerGains
 from pydrake.systems.controllers import InverseDynamics
-from pydrake.systems.framework import Diagram, DiagramBuilder
+from pydrake.systems.framework import Diagram, DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import Demultiplexer, MatrixGain
 
 from ura import models
@@ -432,43 +438,73 @@ def _add_hardware_robot(builder, lcm, robot: StationRobot, period: float):
     return ports
 
 
-def _measured_to_plant_positions(plant: MultibodyPlant, robots: dict[str, StationRobot]):
-    """(D, y0) of the affine map q_plant = D q_measured + y0, where q_measured stacks every
-    robot's controlled joints and the other joints keep their default positions."""
+def _measured_to_plant_state(plant: MultibodyPlant, robots: dict[str, StationRobot]):
+    """(D_q, y0, D_v) of the affine maps q_plant = D_q q_measured + y0 and
+    v_plant = D_v v_measured, where the measured vectors stack every robot's controlled joints;
+    the other joints keep their default positions and zero velocity."""
     y0 = plant.GetPositions(plant.CreateDefaultContext()).copy()
-    D = np.zeros((plant.num_positions(), sum(r.num_joints for r in robots.values())))
+    n_meas = sum(r.num_joints for r in robots.values())
+    D = np.zeros((plant.num_positions(), n_meas))
+    Dv = np.zeros((plant.num_velocities(), n_meas))
     col = 0
     for robot in robots.values():
         instance = plant.GetModelInstanceByName(robot.name)
         for name in robot.info.joint_names:
-            start = plant.GetJointByName(name, instance).position_start()
-            y0[start] = 0.0
-            D[start, col] = 1.0
+            joint = plant.GetJointByName(name, instance)
+            y0[joint.position_start()] = 0.0
+            D[joint.position_start(), col] = 1.0
+            Dv[joint.velocity_start(), col] = 1.0
             col += 1
-    return D, y0
+    return D, y0, Dv
 
 
-def _add_hardware_visualization(builder, plant, scene_graph, robots, ports) -> None:
-    """Drive the (unsimulated) plant's geometry from measured positions."""
-    from pydrake.systems.primitives import AffineSystem, Multiplexer
+def _add_hardware_kinematics(builder, plant, scene_graph, robots, ports) -> None:
+    """Drive the (unsimulated) plant's geometry from measured positions, and export the
+    plant's ``body_poses`` / ``body_spatial_velocities`` computed from the measured state (the
+    simulated station's plant ports of the same names)."""
+    from pydrake.systems.primitives import AffineSystem, ConstantVectorSource, Multiplexer
     from pydrake.systems.rendering import MultibodyPositionToGeometryPose
 
+    from ura.systems.common.body_kinematics import BodyKinematicsFromState
+
     sizes = [r.num_joints for r in robots.values()]
+    kin = builder.AddNamedSystem("body_kinematics", BodyKinematicsFromState(plant))
+    builder.ExportOutput(kin.GetOutputPort("body_poses"), "body_poses")
+    builder.ExportOutput(kin.GetOutputPort("body_spatial_velocities"), "body_spatial_velocities")
     if not sizes:
+        x0 = builder.AddSystem(ConstantVectorSource(np.r_[
+            plant.GetPositions(plant.CreateDefaultContext()), np.zeros(plant.num_velocities())]))
+        builder.Connect(x0.get_output_port(), kin.get_input_port())
         return
-    D, y0 = _measured_to_plant_positions(plant, robots)
+    D, y0, Dv = _measured_to_plant_state(plant, robots)
     mux = builder.AddNamedSystem("measured_positions_mux", Multiplexer(sizes))
+    vmux = builder.AddNamedSystem("measured_velocities_mux", Multiplexer(sizes))
     for k, name in enumerate(robots):
         builder.Connect(ports[name].position_measured, mux.get_input_port(k))
-    full = builder.AddNamedSystem(
-        "measured_to_plant_positions",
-        AffineSystem(D=D, y0=y0),
-    )
+        builder.Connect(ports[name].velocity_estimated, vmux.get_input_port(k))
+    full = builder.AddNamedSystem("measured_to_plant_positions", AffineSystem(D=D, y0=y0))
     builder.Connect(mux.get_output_port(), full.get_input_port())
     to_pose = builder.AddNamedSystem("positions_to_poses", MultibodyPositionToGeometryPose(plant))
     builder.Connect(full.get_output_port(), to_pose.get_input_port())
     builder.Connect(to_pose.get_output_port(),
                     scene_graph.get_source_pose_port(plant.get_source_id()))
+    vfull = builder.AddNamedSystem("measured_to_plant_velocities", AffineSystem(D=Dv))
+    builder.Connect(vmux.get_output_port(), vfull.get_input_port())
+    state = builder.AddNamedSystem("measured_plant_state", Multiplexer(
+        [plant.num_positions(), plant.num_velocities()]))
+    builder.Connect(full.get_output_port(), state.get_input_port(0))
+    builder.Connect(vfull.get_output_port(), state.get_input_port(1))
+    builder.Connect(state.get_output_port(), kin.get_input_port())
+
+
+class _IgnoredForces(LeafSystem):
+    """The hardware station's ``applied_spatial_force`` input: accepted so that one application
+    diagram connects on both backends, and ignored (the real world applies its own forces)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.DeclareAbstractInputPort(
+            "applied_spatial_force", AbstractValue.Make([ExternallyAppliedSpatialForce()]))
 
 
 def make_station(
@@ -512,7 +548,9 @@ def make_station(
         builder.AddNamedSystem("lcm_interface", LcmInterfaceSystem(lcm))
         ports = {name: _add_hardware_robot(builder, lcm, robot, period)
                  for name, robot in robots.items()}
-        _add_hardware_visualization(builder, plant, scene_graph, robots, ports)
+        _add_hardware_kinematics(builder, plant, scene_graph, robots, ports)
+        ignored = builder.AddNamedSystem("ignored_applied_forces", _IgnoredForces())
+        builder.ExportInput(ignored.get_input_port(), "applied_spatial_force")
         station.lcm = lcm
         station.hardware_ports = ports
         station._keep_alive.append(plant)
@@ -535,6 +573,10 @@ def make_station(
                 builder, plant, plant.GetModelInstanceByName(robot.name), robot, period))
         for obstacle in scenario.moving_obstacles:
             add_obstacle_drive(builder, plant, obstacle)
+        builder.ExportInput(plant.get_applied_spatial_force_input_port(), "applied_spatial_force")
+        builder.ExportOutput(plant.get_body_poses_output_port(), "body_poses")
+        builder.ExportOutput(plant.get_body_spatial_velocities_output_port(),
+                             "body_spatial_velocities")
     for camera in scenario.cameras:
         cloud = (add_camera_lcm(builder, lcm, camera) if hardware
                  else add_camera_sim(builder, scene_graph, camera))

@@ -4,10 +4,10 @@ The diagram: the arms station of scenario ``panda_ee_limits`` (its Panda, veloci
 simulated plant at 1 ms), a task-priority controller with one end-effector task whose
 reference comes from ports (:class:`~ura.systems.tp.EndEffectorTask` ``"port"``), and a
 :class:`~ura.systems.dlo.system.CableSystem` whose first mass is attached to the Panda's end
-effector (pose and twist from the measured joint state through the kinematics,
-:class:`EePose`). The station exports no ``applied_spatial_force`` input, so here the arm does
-not feel the cable (0.05 kg on a 3 kg payload arm); the two-way coupling is shown with a
-plant body in ``tests/test_dlo_system.py``.
+effector frame's body through the station's ``body_poses`` / ``body_spatial_velocities``
+ports, its reaction force fed back into the station's ``applied_spatial_force`` input: the arm
+feels the cable (its weight shows in the joint torques; tests/test_dlo_env.py), on the plant
+as on any body (tests/test_dlo_system.py).
 
 * action (3,) in [-1, 1]: the end effector's linear velocity / ``max_speed`` [m/s]; the
   reference pose integrates it (kept in a box above the plate), orientation held;
@@ -27,9 +27,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.math import RigidTransform, RotationMatrix
-from pydrake.multibody.math import SpatialVelocity
+from pydrake.math import RigidTransform
 from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
 
@@ -43,7 +41,7 @@ from ura.systems.tp.kinematics import DrakeKinematics
 from ..arms.station import make_station
 from ..scenario import load_scenario
 
-__all__ = ["ENV_RANGES", "EePose", "DloDepositionEnv"]
+__all__ = ["ENV_RANGES", "DloDepositionEnv"]
 
 ENV_RANGES: dict[str, tuple[float, float]] = {
     "youngs_modulus": (5e6, 200e6),  # [Pa] log-uniform: soft to medium cables
@@ -51,41 +49,6 @@ ENV_RANGES: dict[str, tuple[float, float]] = {
     "radius": (1e-3, 3e-3),  # [m]
     "damping": (1e-4, 1e-2),  # [N s/m] log-uniform
 }
-
-
-class EePose(LeafSystem):
-    """Robot state [q; v] -> ``body_poses`` [X_WE] and ``body_spatial_velocities`` [V_WE] of its
-    end effector (one-element lists, CableSystem's inputs with body index 0). The kinematics'
-    plant context is scratch space, fully overwritten on every call (no state kept)."""
-
-    def __init__(self, kin: DrakeKinematics, robot: str) -> None:
-        super().__init__()
-        self._kin, self._robot, self._n = kin, robot, kin.n_q
-        self._state = self.DeclareVectorInputPort("state", 2 * kin.n_q)
-        # depends on the robot state only: cached between the plant's updates
-        deps = {self.input_port_ticket(self._state.get_index())}
-        self.DeclareAbstractOutputPort("body_poses", lambda: AbstractValue.Make([RigidTransform()]),
-                                       self._calc_pose, prerequisites_of_calc=deps)
-        self.DeclareAbstractOutputPort(
-            "body_spatial_velocities", lambda: AbstractValue.Make([SpatialVelocity()]),
-            self._calc_velocity, prerequisites_of_calc=deps)
-
-    def _frame(self, context: Context) -> tuple[Any, np.ndarray]:
-        x = self._state.Eval(context)
-        st = self._kin.state(x[: self._n], frames=[self._robot])
-        return st.frames[self._robot], x[self._n:]
-
-    def _calc_pose(self, context: Context, out: AbstractValue) -> None:
-        fk, _ = self._frame(context)
-        q = fk.q_WF
-        from pydrake.common.eigen_geometry import Quaternion
-
-        out.set_value([RigidTransform(RotationMatrix(Quaternion(q)), fk.p_WF)])
-
-    def _calc_velocity(self, context: Context, out: AbstractValue) -> None:
-        fk, qd = self._frame(context)
-        V = fk.J_q @ qd  # [v; w]
-        out.set_value([SpatialVelocity(V[3:], V[:3])])
 
 
 class _Reference(LeafSystem):
@@ -139,15 +102,17 @@ class DloDepositionEnv(gym.Env):
         ref = builder.AddNamedSystem("reference", _Reference())
         for name in ("p_WE", "q_WE", "V_WE"):
             builder.Connect(ref.GetOutputPort(name), ctrl.GetInputPort(f"ee.panda.{name}"))
-        ee = builder.AddNamedSystem("ee_pose", EePose(DrakeKinematics.from_station(
-            station, ["panda"]), "panda"))
-        builder.Connect(station.GetOutputPort("panda.state_estimated"), ee.get_input_port())
-        cable = builder.AddNamedSystem("cable", CableSystem(self.base, None, [Attachment(0, 0)]))
-        builder.Connect(ee.GetOutputPort("body_poses"), cable.GetInputPort("body_poses"))
-        builder.Connect(ee.GetOutputPort("body_spatial_velocities"),
-                        cable.GetInputPort("body_spatial_velocities"))
+        frame, _ = kin.resolve_frame("panda")
+        self._X_BE = frame.GetFixedPoseInBodyFrame()
+        self._ee_body = int(frame.body().index())
+        cable = builder.AddNamedSystem("cable", CableSystem(self.base, None, [Attachment(
+            0, self._ee_body, tuple(self._X_BE.translation()))]))
+        for port in ("body_poses", "body_spatial_velocities"):
+            builder.Connect(station.GetOutputPort(port), cable.GetInputPort(port))
+        builder.Connect(cable.GetOutputPort("spatial_forces"),
+                        station.GetInputPort("applied_spatial_force"))
         self.diagram = builder.Build()
-        self._station, self._cable, self._ref, self._ee = station, cable, ref, ee
+        self._station, self._cable, self._ref = station, cable, ref
         self._sim = Simulator(self.diagram)
         self._default = self.diagram.CreateDefaultContext()
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
@@ -161,7 +126,9 @@ class DloDepositionEnv(gym.Env):
         return system.GetMyMutableContextFromRoot(self._sim.get_mutable_context())
 
     def _ee_pose(self) -> RigidTransform:
-        return self._ee.GetOutputPort("body_poses").Eval(self._ctx(self._ee))[0]
+        poses = self._station.GetOutputPort("body_poses").Eval(
+            self._station.GetMyContextFromRoot(self._sim.get_context()))
+        return poses[self._ee_body] @ self._X_BE
 
     def _obs(self) -> np.ndarray:
         pts = self._cable.GetOutputPort("points").Eval(self._ctx(self._cable))
