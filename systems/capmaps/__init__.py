@@ -1,1 +1,5 @@
-"""Capability maps (thesis Sec. 3.4): voxelised workspace, batched analytic IK, reachability / manipulability / collision indices, relational store."""
+"""Capability maps (thesis Sec. 3.4).
+
+Voxelised workspace, batched analytic IK, reachability / manipulability / collision indices
+and the relational store.
+"""
