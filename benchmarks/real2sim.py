@@ -27,9 +27,13 @@ too) is ``regressor_build_seconds``. ``*_torque_rmse`` [N m]: fit residual on th
 joint 7's phi_2 = 1.7 s/rad makes only its slope identifiable).
 
 Twin: :func:`~ura.systems.identification.twin.run_twin` on the 7-joint default arm (3 joints in
-quick mode) over memq:// LCM: ``twin_seconds_to_rho`` is simulated time until every joint was
-active with Eq. 3.19 >= 0.9; ``twin_velocity_mae`` [rad/s] per joint over the last 200
-samples at the end of the run (velocity noise 1e-3 rad/s: E|noise| = 0.8e-3).
+quick mode) over memq:// LCM. The emulated robot's friction is Stribeck (static 1.3 x the
+kinetic mu, v_s 0.05 rad/s), a structure the twin's viscous + Coulomb model lacks
+(``twin_model_matches_robot_structure``: false): the twin's friction is an effective value
+between the kinetic ``twin_hidden_friction`` and ``twin_hidden_static_friction``, and its
+damping need not match ``twin_hidden_damping``. ``twin_seconds_to_rho`` is simulated time
+until every joint was active with Eq. 3.19 >= 0.9; ``twin_velocity_mae`` [rad/s] per joint
+over the last 200 samples at the end of the run (velocity noise 1e-3 rad/s: E|noise| = 0.8e-3).
 """
 
 from __future__ import annotations
@@ -109,6 +113,10 @@ def _twin(quick: bool) -> dict[str, Any]:
         "twin_hidden_damping": res.hidden_damping.tolist(),
         "twin_friction": res.friction.tolist(),
         "twin_hidden_friction": res.hidden_friction.tolist(),
+        "twin_hidden_static_friction": (arm.static_ratio * res.hidden_friction).tolist(),
+        "twin_robot_friction_model": f"Stribeck: mu_s = {arm.static_ratio} mu, v_s = "
+                                     f"{arm.stribeck_velocity} rad/s, viscous zeta",
+        "twin_model_matches_robot_structure": arm.static_ratio == 1.0,
         "twin_estimator": "recursive prediction-error (RLS on log10 damping/friction with "
                           "output sensitivities), Pearson-gated curriculum T=200, rho=0.9",
     }

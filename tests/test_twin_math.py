@@ -13,6 +13,7 @@ from ura.systems.identification.twin_math import (
     reward_eq_3_20,
     rpem_update,
     step_joints,
+    step_joints_stribeck,
 )
 
 DRIVE = JointDrive([1.5, 0.4], [50.0, 15.0])
@@ -102,3 +103,22 @@ def test_estimator_covariance_stays_positive_definite_and_bounded():
     w = np.linalg.eigvalsh(P[0])
     assert np.all(w >= 1e-7 * (1 - 1e-9)) and np.all(w <= 1.0 * (1 + 1e-9))
     np.testing.assert_allclose(P[0], P[0].T, rtol=0, atol=1e-15)
+
+
+def test_stribeck_robot_joint_breaks_away_at_static_friction():
+    zeta, mu = np.array([10.0, 3.0]), np.array([6.0, 2.0])
+    v0, u = np.array([0.3, -0.2]), np.array([0.5, -0.5])
+    # mu_s = mu: the twin's Coulomb model, to rounding
+    v_c, _ = step_joints(DRIVE, v0, u, zeta, mu, 0.01, 40)
+    v_s = step_joints_stribeck(DRIVE, v0, u, zeta, mu, mu, np.full(2, 0.05), 0.01, 40)
+    np.testing.assert_allclose(v_s, v_c, rtol=0, atol=1e-12)
+    # at rest, a drive torque K u between mu and mu_s = 1.5 mu: Coulomb slips, Stribeck sticks
+    u = 1.2 * mu / DRIVE.gain
+    v_c, _ = step_joints(DRIVE, np.zeros(2), u, zeta, mu, 0.01, 40)
+    v_s = step_joints_stribeck(DRIVE, np.zeros(2), u, zeta, mu, 1.5 * mu, np.full(2, 0.05),
+                               0.01, 40)
+    assert np.all(v_c > 0) and np.all(np.abs(v_s) < 1e-15)  # the stick branch: v = 0
+    # a drive torque above mu_s breaks it away
+    v_s = step_joints_stribeck(DRIVE, np.zeros(2), 2.0 * mu / DRIVE.gain, zeta, mu, 1.5 * mu,
+                               np.full(2, 0.05), 0.01, 40)
+    assert np.all(v_s > 0)

@@ -2,17 +2,26 @@
 
 * :class:`FrictionJointLcmEmulator`: the "real" robot, a :class:`~ura.systems.hardware.
   emulators.JointLcmEmulator` (``lcmt_ura_joint_command`` in, ``lcmt_ura_joint_status`` out,
-  in process over the caller's DrakeLcm, e.g. ``memq://``) whose joints follow the joint model
-  of :mod:`.twin_math` with HIDDEN per-joint damping and Coulomb friction, finer substeps
-  than the twin, and Gaussian velocity-measurement noise.
-* :class:`DigitalTwin`: a LeafSystem that simulates the same joint model on the same velocity
-  reference, matches its velocities with the measured ones streaming in (by status utime) and
-  adapts the per-joint damping and friction online (:func:`~.twin_math.rpem_update`), with the
-  joint curriculum gated by Eq. 3.19 (T = 200, rho = 0.90, Table 3.2).
+  in process over the caller's DrakeLcm, e.g. ``memq://``) whose joints have HIDDEN per-joint
+  damping and friction of a structure the twin does NOT have: Stribeck friction
+  (:func:`~.twin_math.step_joints_stribeck`: static friction ``TwinArm.static_ratio`` x the
+  kinetic mu to break away, decaying to mu over ``TwinArm.stribeck_velocity``), with 4x finer
+  substeps than the twin, and Gaussian velocity-measurement noise.
+* :class:`DigitalTwin`: a LeafSystem that simulates the viscous + Coulomb joint model of
+  :mod:`.twin_math` (no Stribeck term) on the same velocity reference, matches its velocities
+  with the measured ones streaming in (by status utime) and adapts the per-joint damping and
+  friction online (:func:`~.twin_math.rpem_update`), with the joint curriculum gated by
+  Eq. 3.19 (T = 200, rho = 0.90, Table 3.2).
 * :func:`build_twin_diagram` / :func:`run_twin`: the diagram of Fig. 3.5: one reference
   generator (sines) feeds both the robot (through URA's joint LCM interface,
   :func:`~ura.systems.hardware.interfaces.add_joint_lcm_interface`, in velocity mode: open
   loop) and the twin; the robot's status feeds the twin.
+
+Model mismatch: the twin's (zeta, mu) can match the robot only in effect: its Coulomb mu
+stands for the Stribeck curve (between the kinetic mu and mu_s, nearer mu for motions that
+spend little time near v = 0), so the estimates are compared with the hidden kinetic values
+with that bias, and the velocity error stays above the noise near the velocity reversals.
+``TwinArm(static_ratio=1)`` gives the robot the twin's own structure (Coulomb).
 
 Timing: the interface publishes a command every ``dt``; the emulator steps its joints by the
 command-utime step under the previous command and answers with a status stamped with the
@@ -39,6 +48,7 @@ from .twin_math import (
     pearson_eq_3_19,
     rpem_update,
     step_joints,
+    step_joints_stribeck,
 )
 
 #: twin states kept for pairing with late statuses
@@ -53,6 +63,8 @@ class TwinArm:
         drive: the known inertia and actuator gain.
         damping, friction: the real robot's HIDDEN zeta [N m s/rad] and mu [N m].
         amplitude [rad/s], frequency [Hz]: the sinusoidal velocity reference per joint.
+        static_ratio: the robot's static friction mu_s / mu (1: plain Coulomb, the twin's
+            structure); stribeck_velocity [rad/s]: the Stribeck velocity v_s.
     """
 
     drive: JointDrive
@@ -60,6 +72,8 @@ class TwinArm:
     friction: np.ndarray
     amplitude: np.ndarray
     frequency: np.ndarray
+    static_ratio: float = 1.0
+    stribeck_velocity: float = 0.05
 
     @property
     def num_joints(self) -> int:
@@ -70,17 +84,19 @@ class TwinArm:
         """The arm of the first ``k`` joints (shorter tests)."""
         return TwinArm(JointDrive(self.drive.inertia[:k], self.drive.gain[:k]),
                        self.damping[:k], self.friction[:k], self.amplitude[:k],
-                       self.frequency[:k])
+                       self.frequency[:k], self.static_ratio, self.stribeck_velocity)
 
 
 def default_arm() -> TwinArm:
-    """A 7-joint arm (TIAGo-like sizes): heavier, more damped proximal joints."""
+    """A 7-joint arm (TIAGo-like sizes): heavier, more damped proximal joints; the robot's
+    friction is Stribeck with mu_s = 1.3 mu, v_s = 0.05 rad/s (the twin's model is Coulomb)."""
     return TwinArm(
         JointDrive([1.5, 1.5, 0.8, 0.8, 0.4, 0.25, 0.15], [50, 50, 30, 30, 15, 10, 6]),
         damping=np.array([40.0, 30.0, 15.0, 20.0, 8.0, 5.0, 3.0]),
         friction=np.array([18.0, 12.0, 6.0, 8.0, 3.0, 2.0, 1.2]),
         amplitude=np.array([0.5, 0.5, 0.6, 0.6, 0.8, 0.8, 1.0]),
         frequency=np.array([1.0, 1.1, 1.2, 1.3, 1.4, 1.5, 1.6]),
+        static_ratio=1.3, stribeck_velocity=0.05,
     )
 
 
@@ -98,6 +114,8 @@ class FrictionJointLcmEmulator(JointLcmEmulator):
         self._drive = arm.drive
         self._zeta = np.asarray(arm.damping, dtype=float)
         self._mu = np.asarray(arm.friction, dtype=float)
+        self._mu_s = float(arm.static_ratio) * self._mu
+        self._v_s = np.full(arm.num_joints, float(arm.stribeck_velocity))
         self._substep = float(substep)
         self._noise = float(velocity_noise)
         self._rng = np.random.default_rng(seed)
@@ -108,7 +126,8 @@ class FrictionJointLcmEmulator(JointLcmEmulator):
         u = self.v_cmd if self.control_mode == "velocity" else np.zeros(self.num_joints)
         substeps = max(1, int(np.ceil(dt / self._substep - 1e-9)))
         v_old = self.v
-        self.v, _ = step_joints(self._drive, self.v, u, self._zeta, self._mu, dt, substeps)
+        self.v = step_joints_stribeck(self._drive, self.v, u, self._zeta, self._mu,
+                                      self._mu_s, self._v_s, dt, substeps)
         self.q = self.q + 0.5 * (v_old + self.v) * dt
         self.time += dt
 

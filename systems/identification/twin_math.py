@@ -1,6 +1,7 @@
 """Pure math of the digital twin of a velocity-controlled arm (thesis Sec. 3.2.3).
 
-**Joint model** (both the twin and the emulated robot). Each joint j is a reflected inertia
+**Joint model** (the twin's; the emulated robot has Stribeck friction on top, see
+:func:`step_joints_stribeck`). Each joint j is a reflected inertia
 I_j [kg m^2] driven by the velocity-controlled actuator of PhysX's "implicit actuator" (a
 velocity-PD with gain K_j [N m s/rad] on the reference u_j [rad/s]), with viscous damping
 zeta_j [N m s/rad] and Coulomb friction mu_j [N m], the two parameters the thesis tunes::
@@ -137,6 +138,33 @@ def step_joints(drive: JointDrive, v: np.ndarray, u: np.ndarray, zeta: np.ndarra
             S = np.column_stack([dv * S[:, 0] + dz, dv * S[:, 1] + dm])
         v = v_new
     return v, S
+
+
+def stribeck_level(v: np.ndarray, mu: np.ndarray, mu_static: np.ndarray,
+                   v_stribeck: np.ndarray) -> np.ndarray:
+    """The Stribeck friction magnitude [N m] mu + (mu_s - mu) exp(-(v / v_s)^2) at ``v``."""
+    return mu + (mu_static - mu) * np.exp(-(np.asarray(v, float) / v_stribeck) ** 2)
+
+
+def step_joints_stribeck(drive: JointDrive, v: np.ndarray, u: np.ndarray, zeta: np.ndarray,
+                         mu: np.ndarray, mu_static: np.ndarray, v_stribeck: np.ndarray,
+                         dt: float, substeps: int) -> np.ndarray:
+    """The emulated ROBOT's joints (not the twin's model): the joint model of the module
+    docstring with Stribeck friction instead of Coulomb, stepped over ``dt`` [s] in
+    ``substeps``: a joint at rest breaks away only when |I v + h K u| > h mu_s (static
+    friction ``mu_static`` [N m] > mu), and while slipping the friction level is
+    :func:`stribeck_level` at the substep's starting velocity (explicit in the level,
+    implicit in the damping). ``v_stribeck`` [rad/s]: the Stribeck velocity. Returns v (n,).
+    """
+    I, K = drive.inertia, drive.gain
+    h = dt / substeps
+    D = I + h * (K + zeta)
+    for _ in range(substeps):
+        p = I * v + h * K * u
+        level = stribeck_level(v, mu, mu_static, v_stribeck)
+        slip = np.abs(p) > h * level
+        v = np.where(slip, (p - h * level * np.sign(p)) / D, 0.0)
+    return v
 
 
 def rpem_update(theta: np.ndarray, P: np.ndarray, psi: np.ndarray, e: np.ndarray,
