@@ -148,7 +148,9 @@ def plot_harness(app: AppDiagram, path: Path, data: Logs, title: str) -> Path:
     ex = app.extras
     cfg, frames, L = ex["config"], ex["frames"], ex["world"].layout
     probs = _last(data, "inspection")
-    final = probs[len(L.clips):] if probs.size else np.full(len(L.clips), np.nan)
+    nc = len(L.clips)
+    first = probs[:nc] if probs.size else np.full(nc, np.nan)
+    final = probs[nc:] if probs.size else np.full(nc, np.nan)
     fig, (ax, axf) = plt.subplots(2, 1, figsize=(8, 10), height_ratios=[3, 1])
     B = cfg.bench.matrix()
     for name, h in cfg.holders.items():
@@ -164,6 +166,8 @@ def plot_harness(app: AppDiagram, path: Path, data: Logs, title: str) -> Path:
         ax.add_patch(Polygon(corners @ X[:2, :2].T + X[:2, 3], closed=True, color=color,
                              alpha=0.7))
         label = name if not np.isfinite(p) else f"{name} p={p:.2f}"
+        if np.isfinite(first[k]) and abs(first[k] - p) > 1e-3:  # re-pushed: first -> final
+            label = f"{name} p={first[k]:.2f} -> re-push -> {p:.2f}"
         ax.text(X[0, 3] + 0.012, X[1, 3] + 0.012, label, fontsize=8)
     t = data["time"]
     act = data["active"]
@@ -181,6 +185,10 @@ def plot_harness(app: AppDiagram, path: Path, data: Logs, title: str) -> Path:
             sel = act[:, 0] == p.index
             a = data["auxiliary.tcp"][sel]
             ax.plot(a[:, 0], a[:, 1], "k.", ms=2)
+    sel = act[:, 1] >= 0  # corrective pushes
+    if sel.any():
+        m = data["manipulation.tcp"][sel]
+        ax.plot(m[:, 0], m[:, 1], "rx", ms=4, label="corrective push (TCP)")
     ax.plot([], [], "--", color="0.5", label="planned route (reference)")
     ax.plot([], [], "k.", label="auxiliary arm: taping")
     ax.set_aspect("equal")
