@@ -11,7 +11,7 @@ import pytest
 
 from ura.systems.capmaps.evaluate import evaluate_voxels
 from ura.systems.capmaps.indices import CollisionEnv
-from ura.systems.capmaps.kinematics import fk, manipulability
+from ura.systems.capmaps.kinematics import fk
 from ura.systems.capmaps.poses import pose_rotations, voxel_center_of
 from ura.systems.capmaps.spec import CapmapInputError, MapSpec
 
@@ -27,6 +27,31 @@ def whole():
 def _fields(vb) -> tuple[str, ...]:
     return ("voxel_ids", "reachable", "D", "B", "sol_voxel", "sol_pose", "sol_branch", "q",
             "manip", "M")
+
+
+def _drake_yoshikawa(qs: np.ndarray) -> np.ndarray:
+    """sqrt(det(J J^T)) of the registry UR5 (Drake) at joint vectors qs (k, 6) [rad]."""
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import JacobianWrtVariable
+
+    from ura.models.registry import add_model, get_model
+
+    info = get_model("ur5")
+    plant = MultibodyPlant(0.0)
+    add_model(plant, "ur5")
+    plant.Finalize()
+    ctx = plant.CreateDefaultContext()
+    base = plant.GetFrameByName(info.robot.base_link)
+    tool = plant.GetFrameByName(info.robot.ee_frame)
+    out = []
+    for q in qs:
+        full = plant.GetPositions(ctx).copy()
+        full[:6] = q
+        plant.SetPositions(ctx, full)
+        J = plant.CalcJacobianSpatialVelocity(ctx, JacobianWrtVariable.kQDot, tool,
+                                              np.zeros(3), base, tool)[:, :6]
+        out.append(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+    return np.array(out)
 
 
 def test_batches_and_order_give_the_same_rows(whole):
@@ -54,7 +79,12 @@ def test_indices_follow_their_equations(whole):
         rows = whole.sol_voxel == v
         assert whole.M[v] == pytest.approx(whole.manip[rows].mean(), rel=1e-12)
     assert np.all(np.isnan(whole.M[~whole.B]))
-    assert np.allclose(whole.manip, manipulability(whole.q, "ur5"), rtol=1e-12, atol=0)
+    # Eq. 3.93's m against Drake: Yoshikawa's sqrt(det(J J^T)) of the registry UR5's Jacobian
+    # (CalcJacobianSpatialVelocity of the tool frame, in the tool frame) at 25 solution rows
+    # spread over the map (the kernel's own det route is not compared with itself)
+    rows = np.linspace(0, whole.manip.size - 1, 25).astype(int)
+    m_drake = _drake_yoshikawa(whole.q[rows])
+    np.testing.assert_allclose(whole.manip[rows], m_drake, rtol=1e-8, atol=1e-12)
     # a pose is reachable exactly when it has solution rows
     has = np.zeros_like(whole.reachable)
     has[whole.sol_voxel, whole.sol_pose] = True
