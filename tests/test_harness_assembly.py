@@ -210,3 +210,25 @@ def test_world_misses_a_clip_beside_the_route_and_a_push_seats_a_caught_wire() -
     j = next(i for i, ps in enumerate(L.passes) if ps.clip == "C1")
     assert L.pass_(x, j)[1] == 1.0  # seated by the push
     assert L.clip(x, L.clips.index("C1"))[1] == 1.0
+
+
+def test_world_pull_without_a_stop_locks_then_slips() -> None:
+    """A pull that ignores the indicator (op 0, the 6-pin holder): the fins peak at ~16 N, the
+    connector locks, then the end stop drives the force past 30 N and the grasp slips."""
+    cfg = load_harness_config(EXAMPLE)
+    plan = plan_harness(cfg)[0]
+    info = plan.info
+    start = plan.trajectory.evaluate(np.array([info["pull_start_s"]])).p[0]
+    d = np.asarray(info["pull_direction"])
+    s = np.linspace(0.0, TRACK_LENGTH + 0.004, 200)
+    taus = np.linspace(info["pull_start_s"], info["pull_end_s"], 200)
+
+    def active(k: int) -> np.ndarray:
+        return np.array([0.0, -1.0, taus[k]])
+
+    world, x, _ = _world_run(start + np.outer(s, d), active)
+    depth, _, peak, locked, slipped = world.layout.insert(x, 0)
+    assert locked == 1.0 and slipped == 1.0
+    assert SLIP_FORCE - 2.0 < peak <= SLIP_FORCE  # the last force before the slip
+    assert TRACK_LENGTH < depth < TRACK_LENGTH + (SLIP_FORCE - F_GUIDE) / 20e3 + 1e-4
+    assert info["fin_force_N"] == pytest.approx(15.0, abs=1e-12)  # the 6-pin holder's FEA
