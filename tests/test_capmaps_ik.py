@@ -189,12 +189,58 @@ def test_ur_mask_rejects_what_it_must():
     assert ok.sum() < ok_all.sum() and np.array_equal(ok, ok_all & (q_all[..., 2] >= 0.0))
 
 
+# A branch whose solution lies within these margins of a mask threshold may be admitted by
+# one implementation and rejected by the other: the numba kernel ((cos, sin) pairs, square
+# roots) and the numpy baseline (acos / atan2) round differently, and libm / CPU differences
+# move the last bits. Margins: |sin th5| within 10x EPS_WRIST, th3 within 1e-6 rad of 0 or
+# +-pi (|c3| within ~5e-13 of 1), an angle within 1e-9 rad of the +-pi wrap / a +-pi limit,
+# the FK residual above EPS_RESIDUAL / 10.
+NEAR_WRIST = 10 * ik_ur.EPS_WRIST
+NEAR_ELBOW = 1e-6  # [rad]
+NEAR_PI = 1e-9  # [rad]
+MISMATCH_FRACTION = 1e-3  # of all (pose, branch) slots, and only near a threshold
+TOL_Q = 1e-9  # [rad] the two formulas agree to rounding, amplified near singular branches
+
+
+def _near_threshold(q, T, robot="ur5"):
+    """(k,) bool: solutions q (k, 6) of targets T (k, 4, 4) within a margin of a mask test."""
+    res = np.abs(kinematics.fk(q, robot) - T)[:, :3, :].max(axis=(1, 2))
+    q3 = np.abs(q[:, 2])
+    return ((np.abs(np.sin(q[:, 4])) < NEAR_WRIST) | (q3 < NEAR_ELBOW)
+            | (np.pi - q3 < NEAR_ELBOW) | np.any(np.pi - np.abs(q) < NEAR_PI, axis=1)
+            | (res > ik_ur.EPS_RESIDUAL / 10))
+
+
 def test_ur_numpy_baseline_matches_kernel():
     T = kinematics.fk(_random_q("ur5", 300, 6), "ur5")
     q, ok = ik_ur.ur_ik(T)
     qn, okn = ik_ur.ur_ik_numpy(T)
-    assert np.array_equal(ok, okn)
-    assert np.abs(np.where(ok[..., None], q - qn, 0.0)).max() < 1e-12
+    assert ok.sum() > 1000  # most of the 300 x 8 branches exist: a real comparison
+    diff = ok != okn
+    assert diff.mean() <= MISMATCH_FRACTION
+    i, b = np.nonzero(diff)
+    q_admitted = np.where(ok[i, b][:, None], q[i, b], qn[i, b])
+    assert np.all(_near_threshold(q_admitted, T[i]))  # no mismatch away from a threshold
+    both = ok & okn
+    dq = np.angle(np.exp(1j * (q[both] - qn[both])))  # the +-pi wrap may differ
+    assert np.abs(dq).max() < TOL_Q
+
+
+@pytest.mark.parametrize("robot", ["ur5", "ur5e", "ur10"])
+def test_ur_reach_counts_equal_solve_mask(robot):
+    """The counts-only kernel (the benchmark's ``reach_counts_only``) admits exactly the
+    branches ur_solve (what a build runs) admits: the same mask code, only no atan2."""
+    from ura.systems.capmaps._kernels_ur import ur_reach_counts, ur_solve
+
+    spec = MapSpec(robot, 5, 6, 4)
+    prm = ik_ur.ur_params(robot)
+    rots = np.ascontiguousarray(pose_rotations(spec))
+    centers = np.ascontiguousarray(voxel_center_of(spec, np.arange(spec.n_voxels)))
+    counts = ur_reach_counts(centers, rots, prm)
+    _, ok = ur_solve(centers, rots, prm)
+    assert counts.shape == ok.shape[:2]
+    assert np.array_equal(counts.astype(np.int64), ok.sum(axis=2))  # integer counts
+    assert 0.05 < (counts > 0).mean() < 0.95  # a map with reachable and unreachable poses
 
 
 def test_ik_rejects_bad_input():
