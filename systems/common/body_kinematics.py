@@ -23,8 +23,12 @@ __all__ = ["BodyKinematicsFromState"]
 class BodyKinematicsFromState(LeafSystem):
     """Input ``state`` (nq + nv,) of ``plant`` [q; v] (SI); outputs ``body_poses`` (a list of
     RigidTransform X_WB, one per body in BodyIndex order) and ``body_spatial_velocities`` (a list
-    of SpatialVelocity V_WB), as MultibodyPlant's ports of the same names. The plant context
-    used for the kinematics is scratch space, fully overwritten on every evaluation."""
+    of SpatialVelocity V_WB), as MultibodyPlant's ports of the same names.
+
+    The plant context used for the kinematics is scratch space (no state: it is fully
+    overwritten from the input on every evaluation, so results never depend on history); it is
+    one per system, so two contexts of this system must not be evaluated from two threads at
+    once (Drake's Simulator evaluates one context at a time)."""
 
     def __init__(self, plant: MultibodyPlant) -> None:
         super().__init__()
