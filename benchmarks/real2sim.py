@@ -99,7 +99,8 @@ def _twin(quick: bool) -> dict[str, Any]:
     from ura.systems.identification.twin import TwinSettings, default_arm, run_twin
 
     arm = default_arm().first(3) if quick else default_arm()
-    duration = 10.0 if quick else 40.0
+    # quick: 14 s, the 3-joint run's rho time against the Stribeck robot is ~12 s
+    duration = 14.0 if quick else 40.0
     res = run_twin(arm, TwinSettings(), duration=duration, url="memq://")
     return {
         "twin_joints": arm.num_joints,
