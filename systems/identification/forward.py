@@ -15,21 +15,24 @@ recording comes from a different computation, as a real robot's would:
 * the motor torques of a computed-torque controller (Drake's ``InverseDynamicsController`` on
   a *nominal* plant: no payload, no mass changes, no friction compensation; PD gains
   ``kp``, ``kd`` [1/s^2, 1/s]) that tracks the Fourier excitation; the fingers are held at their
-  default opening by the same controller (they move a little under the arm's accelerations).
+  default opening by the same controller (measured travel ~1e-8 m).
 
 Logged at ``log_period`` [s] (100 Hz default): the plant's arm q, qd and the controller's
 generalized force (the "measured" motor torque: what the motors apply, friction included), each
 with Gaussian noise (``tau_noise`` [N m], ``qd_noise`` [rad/s], ``q_noise`` [rad]).
 
-**Mismatch this leaves** between the recording and the identification model (so the fit
-residual sits somewhat above the noise floor): (1) time discretisation: the plant integrates
-with 1 ms semi-implicit steps while the model is continuous inverse dynamics at the sampled
-state with qdd estimated from noisy qd by a Savitzky-Golay derivative; (2) joint damping in the
-plant, not in the model (partly absorbed by the friction slope); (3) the fingers are not rigid
-(prismatic joints held by PD; the model keeps them at rest); (4) the motion is the tracked
-one, not the commanded excitation (the identification uses the measured states). Contact-free:
-no collision geometry acts (the excitation stays clear of the base and itself), so contact
-dynamics play no part.
+**Mismatch this leaves** between the recording and the identification model (so the fit residual
+sits somewhat above the noise floor): (1) time discretisation: the plant integrates with 1 ms
+semi-implicit steps while the model is continuous inverse dynamics at the sampled state with qdd
+estimated from noisy qd by a Savitzky-Golay derivative; (2) joint damping in the plant, not in
+the model (partly absorbed by the friction slope); (3) the fingers are not rigid (prismatic
+joints held by PD; the model keeps them at rest, a negligible effect here); (4) the motion is
+the tracked one, not the commanded excitation (the identification uses the measured states).
+Contact-free: the plant has no SceneGraph, so no contact or self-collision acts (the excitation,
++-0.6 rad around the home pose, is not checked for it); the reference stays >= 0.11 rad inside
+the joint limits (bench and tests). Measured (``ura bench real2sim``, 20 s record): the
+regressor fit's residual 0.056 N m at 0.05 N m noise (the inverse-dynamics recording gave
+~0.049), tracking error 0.034 rad RMS.
 """
 
 from __future__ import annotations
