@@ -30,9 +30,10 @@ joints held by PD; the model keeps them at rest, a negligible effect here); (4) 
 the tracked one, not the commanded excitation (the identification uses the measured states).
 Contact-free: the plant has no SceneGraph, so no contact or self-collision acts (the excitation,
 +-0.6 rad around the home pose, is not checked for it); the reference stays >= 0.11 rad inside
-the joint limits (bench and tests). Measured (``ura bench real2sim``, 20 s record): the
-regressor fit's residual 0.056 N m at 0.05 N m noise (the inverse-dynamics recording gave
-~0.049), tracking error 0.034 rad RMS.
+the joint limits (bench and tests). Measured: the regressor fit's residual at 0.05 N m noise is
+0.056 N m on the bench's 20 s record (tracking error 0.034 rad RMS); on the tests' 4 s record
+0.0565 N m forward-simulated against 0.0536 N m for the same record made algebraically
+(:func:`~.excitation.record_real_robot`).
 """
 
 from __future__ import annotations
