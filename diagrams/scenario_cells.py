@@ -34,6 +34,11 @@ class WarehouseSpec:
     # 0-based); empty -> the LIFO order (the fill stack popped). Any order in which each
     # block's top cable comes before its bottom one can be served.
     wiring_order: list[int] = dc.field(default_factory=list)
+    # How the fill is planned: "production" (the Komax output in CSV order, placed LIFO; the
+    # CSV order then cannot be unloaded, the unload pops the stack) or "reverse_of_wiring"
+    # (the Komax produces the list in the reverse of the wiring order - app.wiring_order, or
+    # the CSV order when that is empty - so that the LIFO unload serves the wiring order).
+    fill_order: str = "production"
     # Warehouse matrix (blocks of 4 clips, 2 cables each) and its pitches [m].
     rows: int = 3
     columns: int = 4
@@ -53,6 +58,9 @@ class WarehouseSpec:
     placement_yaw_std_deg: float = 0.5
     # Insertion attempts per cable (the first + retries).
     max_attempts: int = 3
+    # warehouse_fill: after the snap, lift the still-gripped cable back above the snap line
+    # and require the clips' pull (a yielded tab does not hold); false: force limit only.
+    retention_check: bool = True
     # Seed of the insertion draws.
     seed: int = 0
     # The 2FG7 on hardware ports: "model" (the gripper model in the diagram, as in
@@ -79,6 +87,9 @@ def _check(spec: WarehouseSpec, scenario: typing.Any) -> list[str]:
     for key in ("rows", "columns", "max_attempts"):
         if getattr(spec, key) < 1:
             errors.append(f"app.{key}: must be >= 1, got {getattr(spec, key)}")
+    if spec.fill_order not in ("production", "reverse_of_wiring"):
+        errors.append(f"app.fill_order: '{spec.fill_order}' is not 'production' or "
+                      "'reverse_of_wiring'")
     if spec.gripper not in ("model", "lcm"):
         errors.append(f"app.gripper: '{spec.gripper}' is not 'model' or 'lcm'")
     if spec.max_cables < 0:

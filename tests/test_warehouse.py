@@ -12,6 +12,7 @@ from ura.systems.cells.warehouse import (
     WarehouseLayout,
     can_serve,
     plan_fill,
+    plan_for_wiring,
     unload_sequence,
 )
 
@@ -102,3 +103,19 @@ def test_capacity_and_bad_input():
         plan_fill([1, 2, 1], layout)
     with pytest.raises(WarehouseError, match="block_pitch"):
         WarehouseLayout(block_pitch=0.05)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_a_fill_planned_from_the_wiring_order_serves_it(seed):
+    """Random wiring orders (not taken from any plan): a production-order fill of the CSV
+    order never serves the CSV order once a block holds two cables; the fill planned from
+    the wiring order (produced in its reverse) always serves it, and is physically valid."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 25))
+    layout = WarehouseLayout(rows=3, columns=4)
+    assert not can_serve(plan_fill(range(n), layout), list(range(n)))
+    wiring = [int(c) for c in rng.permutation(n)]
+    plan = plan_for_wiring(wiring, layout)
+    _simulate_fill(plan)
+    assert [s.cable for s in plan.slots] == wiring[::-1]
+    assert [s.cable for s in unload_sequence(plan, wiring)] == wiring

@@ -20,10 +20,10 @@ from ura.systems.cells.gripper_2fg7 import Gripper2FG7, Gripper2FG7Params
 PER_CABLE_S = 5.2  # a pick-and-place cycle with the scenario's motion times, plus margin
 
 
-def _run(name: str, n: int, **app: object) -> tuple[dict, object, dict]:
+def _run(name: str, n: int, extra_s: float = 0.0, **app: object) -> tuple[dict, object, dict]:
     scenario = load_scenario(name)
     scenario = dc.replace(scenario, app=dc.replace(scenario.app, max_cables=n, **app),
-                          duration=PER_CABLE_S * n + 1.0)
+                          duration=PER_CABLE_S * n + 1.0 + extra_s)
     built = build_application(scenario)
     sim = Simulator(built.diagram)
     sim.AdvanceTo(scenario.duration)
@@ -32,13 +32,19 @@ def _run(name: str, n: int, **app: object) -> tuple[dict, object, dict]:
 
 
 def test_fill_places_the_cables_and_checks_the_force():
-    m, app, data = _run("warehouse_fill", 4)
+    """Seed 0, 4 cables: two seated attempts yield a tab (ground truth); the retention check
+    (a pull-up of the gripped cable) sees exactly those two, retries them, and no cable is
+    left in a slot that does not hold it."""
+    m, app, data = _run("warehouse_fill", 4, extra_s=6.0)
     assert m["cables_imported"] == 22 and m["rows_rejected"] == []
     assert m["completed"], m
     assert m["cables_placed"] + m["cables_rejected"] == 4
+    # the failure the force limit cannot see happened, and the check saw each one of them
+    assert m["tab_yield_events"] >= 1, m
+    assert m["retention_failures_detected"] == m["tab_yield_events"], m
+    assert m["cables_not_retained"] == 0, m  # no lost cable left undetected
     # the controller's count and the world's truth agree: every placed cable is in its slot
-    # or was not retained (a yielded tab)
-    assert m["cables_in_warehouse"] + m["cables_not_retained"] == m["cables_placed"]
+    assert m["cables_in_warehouse"] == m["cables_placed"]
     assert m["insertions_retried"] <= m["insertions_failed"]
     # the clip force rose during the insertions, within the clip's limit unless flagged
     assert 5.0 < m["max_insertion_force_N"]
@@ -50,31 +56,57 @@ def test_fill_places_the_cables_and_checks_the_force():
     assert np.isfinite(data["tcp"]).all()
 
 
+def test_without_the_retention_check_the_yielded_tabs_go_unseen():
+    """The force limit alone (``retention_check: false``): the same seed's yielded tabs pass
+    unflagged and their cables are left in slots that do not hold them."""
+    m, _, _ = _run("warehouse_fill", 4, retention_check=False)
+    assert m["completed"], m
+    assert m["insertions_failed"] == 0 and m["retention_failures_detected"] == 0, m
+    assert m["cables_not_retained"] == m["tab_yield_events"] >= 1, m
+
+
 def test_coarse_placement_is_flagged_and_retried():
     """A 2.5 mm placement error often misses the guides' 3 mm capture: the cable jams on the
     guide tabs, the force passes the limit, the insertion is flagged and retried."""
-    m, _, _ = _run("warehouse_fill", 4, placement_error_std=2.5e-3, seed=1)
+    m, _, data = _run("warehouse_fill", 4, extra_s=14.0, placement_error_std=2.5e-3, seed=1)
     assert m["insertions_failed"] >= 1 and m["insertions_retried"] >= 1, m
-    assert m["max_insertion_force_N"] > m["force_limit_N"]
-    assert m["completed"]
+    # the wrist read the jam above the limit (the metric keeps each cable's last attempt: a
+    # retry is a new draw, so that one may have gone in)
+    assert data["force"][:, 0].max() > m["force_limit_N"]
+    assert m["completed"], m
 
 
-def test_unload_returns_the_wiring_order():
-    m, _, _ = _run("warehouse_unload", 4)
-    assert m["wiring_order"] == [3, 2, 1, 0]  # LIFO: the fill stack popped
-    assert m["delivered_order"] == m["wiring_order"]
-    assert m["unload_order_matches_wiring_order"] is True
+def test_unload_serves_the_csv_order_when_the_fill_is_planned_from_it():
+    """The wiring order is the CSV's (not taken from the plan): a fill planned from it
+    (``fill_order: reverse_of_wiring``, the scenario's) hands the cables out 0, 1, 2, 3."""
+    m, app, _ = _run("warehouse_unload", 4)
+    assert m["fill_order"] == "reverse_of_wiring" and m["csv_order_servable"] is True
+    assert m["wiring_order_source"] == "csv" and m["wiring_order"] == [0, 1, 2, 3]
+    assert m["delivered_order"] == [0, 1, 2, 3]  # what the world handed over, in CSV order
+    assert m["unload_order_matches_wiring_order"] is True and m["delivered_in_csv_order"]
+    # the Komax produced the list reversed: the last CSV cable went in first (bottom)
+    assert [s.cable for s in app.extras["plan"].slots] == [3, 2, 1, 0]
+
+
+def test_a_production_order_fill_cannot_serve_the_csv_order():
+    """LIFO in production order: each block's bottom cable (earlier in the CSV) lies under
+    its top one; the unload can only pop the stack, said as such."""
+    m, _, _ = _run("warehouse_unload", 4, fill_order="production")
+    assert m["csv_order_servable"] is False
+    assert m["wiring_order_source"] == "lifo_pop" and m["wiring_order"] == [3, 2, 1, 0]
+    assert m["delivered_order"] == [3, 2, 1, 0] and m["delivered_in_csv_order"] is False
 
 
 def test_unload_in_a_wiring_order_of_the_cells_choice():
     """Any order with each block's top cable before its bottom one is served (blocks
     interleaved here); one LIFO cannot serve is refused naming the key and the block."""
-    m, _, _ = _run("warehouse_unload", 4, wiring_order=[1, 3, 0, 2])
+    m, _, _ = _run("warehouse_unload", 4, wiring_order=[1, 3, 0, 2], fill_order="production")
     assert m["delivered_order"] == [1, 3, 0, 2]
     assert m["unload_order_matches_wiring_order"] is True
     scenario = load_scenario("warehouse_unload")
     scenario = dc.replace(scenario, app=dc.replace(scenario.app, max_cables=4,
-                                                   wiring_order=[0, 1, 2, 3]))
+                                                   wiring_order=[0, 1, 2, 3],
+                                                   fill_order="production"))
     with pytest.raises(ScenarioError, match=r"app\.wiring_order: cable 0 .*row 0, column 0"):
         build_application(scenario)
 

@@ -13,11 +13,21 @@ plant (the plant holds the arm only).
 
 ``warehouse_fill``: the EPLAN list (``app.csv``) imported, the LIFO plan made
 (:func:`~ura.systems.cells.warehouse.plan_fill`), each cable picked at the Komax release point
-and inserted into its slot, the insertion force checked against the clip's limit, failed
-insertions flagged and retried. ``warehouse_unload``: the warehouse starts filled as the plan
-says and is emptied in the wiring order (the LIFO order), each cable delivered to the wiring
-cell; whether the delivered order (which cable the world handed over at each grip) is the
-wiring order is the result.
+and inserted into its slot, the insertion force checked against the clip's limit, then
+(``app.retention_check``, default on) the still-gripped cable lifted back above the snap line
+and the pull read: intact tabs hold it, a yielded one does not (the failure the force limit
+cannot see: the peak is independent of the offset that yields a tab); failed insertions
+flagged and retried.
+
+``warehouse_unload``: the warehouse starts filled as the plan says and is emptied in the
+wiring order, each cable delivered to the wiring cell; whether the delivered order (which
+cable the world handed over at each grip) is the wiring order is the result. The wiring order
+is ``app.wiring_order``, else the CSV order (the assumption: the thesis keeps the cables in
+production order "for subsequent wiring"). A fill in production order
+(``app.fill_order: production``) cannot serve the CSV order (``csv_order_servable`` false):
+the unload then pops the stack (``wiring_order_source: lifo_pop``);
+``app.fill_order: reverse_of_wiring`` plans the fill from the wiring order (the Komax
+produces the list reversed) so that the unload serves it.
 """
 
 from __future__ import annotations
@@ -36,6 +46,8 @@ from ura.systems.cells.clips import (
     PlacementError,
     force_limit,
     peak_force,
+    pull_out_lift,
+    retention_force,
     snap_depth,
 )
 from ura.systems.cells.eplan import EplanFormatError, EplanImport, load_eplan_csv, sample_csv_path
@@ -44,7 +56,9 @@ from ura.systems.cells.warehouse import (
     FillPlan,
     WarehouseError,
     WarehouseLayout,
+    can_serve,
     plan_fill,
+    plan_for_wiring,
     unload_sequence,
 )
 from ura.systems.cells.warehouse_ik import IkError, TcpPosition, arm_plant, solve_tcp_ik
@@ -74,49 +88,84 @@ def _import(spec: Any) -> tuple[EplanImport, str]:
         raise ScenarioError(f"app.csv: {exc}") from None
 
 
+def _wiring(spec: Any, n: int) -> tuple[list[int], str]:
+    """(the wiring order, where it comes from): ``app.wiring_order`` if given, else the CSV
+    order (module docstring of :mod:`ura.systems.cells.warehouse`: the assumption)."""
+    if spec.wiring_order:
+        return list(spec.wiring_order), "app.wiring_order"
+    return list(range(n)), "csv"
+
+
 def _plan(spec: Any, n: int) -> FillPlan:
     try:
         layout = WarehouseLayout(spec.rows, spec.columns, spec.block_pitch, spec.row_pitch,
                                  spec.level_pitch)
+        if spec.fill_order == "reverse_of_wiring":
+            wiring, _ = _wiring(spec, n)
+            if sorted(wiring) != list(range(n)):
+                raise WarehouseError("wiring order must list every cable handled exactly once")
+            return plan_for_wiring(wiring, layout)
         return plan_fill(range(n), layout)
     except WarehouseError as exc:
         raise ScenarioError(f"app: {exc}") from None
 
 
-def _unload_sequence(spec: Any, plan: FillPlan) -> list:
-    """The plan's slots in ``app.wiring_order`` (empty: LIFO); ScenarioError if LIFO cannot
-    serve that order."""
+def _unload_sequence(spec: Any, plan: FillPlan) -> tuple[list, str]:
+    """(the plan's slots in the unload order, the order's source). ``app.wiring_order`` if
+    given (ScenarioError if LIFO cannot serve it); else the CSV order if the plan can serve
+    it; else the LIFO pop (source ``lifo_pop``: the CSV order cannot be served)."""
+    wiring, source = _wiring(spec, len(plan.slots))
+    if source == "csv" and not can_serve(plan, wiring):
+        return unload_sequence(plan, None), "lifo_pop"
     try:
-        return unload_sequence(plan, list(spec.wiring_order) or None)
+        return unload_sequence(plan, wiring), source
     except WarehouseError as exc:
         raise ScenarioError(f"app.wiring_order: {exc}") from None
 
 
+def _check(clip: ClipGeometry, error: PlacementError, d: float) -> tuple[float, float]:
+    """The retention check of a cable of diameter d [m]: (lift target below first contact
+    [m], hold threshold [N]). The target is half the pull-out lift above the snap line, where
+    each intact clip resists with half its nominal hold: both clips read ``hold``, one
+    yielded clip leaves ``hold / 2``. The threshold, ``0.85 hold``, sits above the midpoint:
+    the arm settles within ``reach_tol`` (2 mrad, ~0.3 mm of lift) mostly above the target,
+    which raises both readings (seed 0, 22 cables: one intact clip read 15.7-21.0 N, two
+    32.0-43.7 N, the threshold 25.8 N)."""
+    target = snap_depth(clip, d, error) - 0.5 * pull_out_lift(clip, d, error)
+    return target, 0.85 * retention_force(clip, d, error=error)
+
+
 def _operations(spec: Any, model: str, q0: np.ndarray, plan: FillPlan, geometry: CellGeometry,
-                depth: float, mode: str) -> list[Operation]:
-    """Joint configurations of every operation, one IK chain from q0."""
+                depth: float, mode: str, checks: list[tuple[float, float]] | None = None,
+                ) -> list[Operation]:
+    """Joint configurations of every operation, one IK chain from q0. ``checks``: per cable
+    (:func:`_check`), the retention check of a fill (None: none)."""
     plant, info = arm_plant(model)
     up = np.array([0.0, 0.0, geometry.approach_height])
     down = np.array([0.0, 0.0, depth])
     komax = np.asarray(geometry.komax_release)
     delivery = np.asarray(geometry.delivery)
     slots = list(range(len(plan.slots))) if mode == FILL else [
-        plan.slots.index(s) for s in _unload_sequence(spec, plan)]
+        plan.slots.index(s) for s in _unload_sequence(spec, plan)[0]]
     pre = np.array([0.0, 0.0, PRE_HEIGHT_M])
     targets = [komax + up, komax, delivery + up, delivery + pre, delivery]
+    per = 3 if checks is None else 4
     for k in slots:
         contact = geometry.contact(plan, k)
         targets += [contact + up, contact + pre, contact - down]
+        if checks is not None:
+            targets.append(contact - [0.0, 0.0, checks[plan.slots[k].cable][0]])
     try:
         qs = solve_tcp_ik(plant, info, targets, q0)
     except IkError as exc:
         raise ScenarioError(f"app: {exc} (robot '{spec.robot}')") from None
     ops = []
     for i, k in enumerate(slots):
-        above, before, slot_in = qs[5 + 3 * i: 8 + 3 * i]
+        above, before, slot_in = qs[5 + per * i: 8 + per * i]
         cable = plan.slots[k].cable
         if mode == FILL:
-            ops.append(Operation(cable, qs[0], qs[1], above, before, slot_in, True))
+            check = (qs[8 + per * i], checks[cable][1]) if checks is not None else (None, 0.0)
+            ops.append(Operation(cable, qs[0], qs[1], above, before, slot_in, True, *check))
         else:
             ops.append(Operation(cable, above, slot_in, qs[2], qs[3], qs[4], False))
     return ops
@@ -144,7 +193,9 @@ def _build(scenario: Scenario, mode: str, meshcat: Meshcat | None, hardware: boo
     depth = snap_depth(clip, d_max, error) + 0.5 * clip.seat_depth
     # the wrist reads both clips of the cable: twice the per-clip limit
     limit = 2.0 * force_limit(clip, d_max, error=error)
-    ops = _operations(spec, robot.model, robot.q0, plan, geometry, depth, mode)
+    checks = [_check(clip, error, d) for d in diameters] if (
+        mode == FILL and spec.retention_check) else None
+    ops = _operations(spec, robot.model, robot.q0, plan, geometry, depth, mode, checks)
     period = scenario.control_period * 5
     tcp = builder.AddNamedSystem("tcp", TcpPosition(robot.model))
     world = builder.AddNamedSystem("world", WarehouseWorld(
@@ -226,6 +277,9 @@ def warehouse_metrics(app: AppDiagram, data: Logs) -> dict[str, Any]:
         "rows_rejected": [{"line": e.line, "column": e.column, "column_name": e.column_name,
                            "message": e.message} for e in imported.rejected],
         "cables_handled": len(ex["cables"]),
+        "fill_order": ex["spec"].fill_order,
+        # can the plan's LIFO unload hand the cables out in the CSV (production) order?
+        "csv_order_servable": can_serve(ex["plan"], list(range(len(ex["plan"].slots)))),
     }
     if progress.size == 0:
         return out
@@ -234,8 +288,13 @@ def warehouse_metrics(app: AppDiagram, data: Logs) -> dict[str, Any]:
         peaks = _insertion_peaks(data)
         out.update({
             "cables_placed": int(progress[3]), "insertions_failed": int(progress[6]),
+            # the controller's retention checks that failed (part of insertions_failed)
+            "retention_failures_detected": int(progress[9]),
             "insertions_retried": int(progress[5]), "cables_rejected": int(progress[4]),
+            # ground truth: cables released in a slot where a tab had yielded (lost), and
+            # the seated attempts with a yielded tab (what the retention check should see)
             "cables_in_warehouse": int(world[2]), "cables_not_retained": int(world[3]),
+            "tab_yield_events": int(world[6]),
             "cables_dropped": int(world[4]),
             "force_limit_N": ex["force_limit_N"],
             # per insertion: the peak before the snap, both clips (the wrist's reading)
@@ -245,10 +304,15 @@ def warehouse_metrics(app: AppDiagram, data: Logs) -> dict[str, Any]:
         })
     else:
         plan: FillPlan = ex["plan"]
-        wiring = [s.cable for s in _unload_sequence(ex["spec"], plan)]
+        sequence, source = _unload_sequence(ex["spec"], plan)
+        wiring = [s.cable for s in sequence]
         delivered = [int(c) for c in _last(data, "delivered") if c >= 0]
         out.update({
-            "wiring_order": wiring, "delivered_order": delivered,
+            # the order the unload was asked for and where it came from: "csv" (the
+            # production order), "app.wiring_order", or "lifo_pop" (the CSV order cannot be
+            # served: the stack popped, matching it says nothing about the wiring cell)
+            "wiring_order": wiring, "wiring_order_source": source, "delivered_order": delivered,
+            "delivered_in_csv_order": delivered == list(range(len(plan.slots))),
             "cables_delivered": len(delivered),
             "unload_order_matches_wiring_order": delivered == wiring,
         })

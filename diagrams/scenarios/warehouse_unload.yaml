@@ -1,11 +1,15 @@
 # Cable warehouse, unloading (thesis Sec. 1.5.4): the warehouse holds the EPLAN sample's
-# cables as the LIFO filling plan put them; the UR5 with the 2FG7 adapter takes them out in
-# wiring order (the fill stack popped: a block's top cable before its bottom one) and hands
-# each to the wiring cell's delivery point. `ura sim warehouse_unload --json`:
-# unload_order_matches_wiring_order compares the order the cables were handed over (which
-# cable the gripper closed on, from the arm's measured pose) with the wiring order.
+# cables as the filling plan put them; the UR5 with the 2FG7 adapter takes them out in
+# wiring order and hands each to the wiring cell's delivery point. The wiring order is the
+# CSV (production) order (an assumption: the thesis keeps the cables "in the same order in
+# which they are produced ... for subsequent wiring"); a LIFO fill in production order
+# cannot serve it, so this scenario plans the fill from it (app.fill_order:
+# reverse_of_wiring: the Komax produces the list reversed, the unload pops the stack in CSV
+# order). `ura sim warehouse_unload --json`: csv_order_servable, wiring_order_source,
+# delivered_order, unload_order_matches_wiring_order (the order the cables were handed over:
+# which cable the gripper closed on, from the arm's measured pose, against the CSV's).
 name: warehouse_unload
-description: UR5 + 2FG7 empties the cable warehouse in wiring order (LIFO).
+description: UR5 + 2FG7 empties the cable warehouse in wiring (CSV) order (LIFO, fill planned from the wiring order).
 time_step: 0.004
 control_period: 0.004
 duration: 115.0
@@ -24,3 +28,4 @@ app: !WarehouseUnload
   robot: ur5
   csv: ""
   max_cables: 0
+  fill_order: reverse_of_wiring

@@ -19,6 +19,12 @@ Force (Bayer snap-fit relations, with the tab itself as the ramp):
   ``F = 2 k_x Delta (mu + tan alpha) / (1 - mu tan alpha)``, then snaps to zero; at the
   seat (the limit tab, ``seat_depth`` below the snap) the envelope bottoms out.
 
+Retention (what a pull-up of the still-gripped cable after the snap reads): a seated cable
+lifted back against the tips' underside (face at beta = ``retention_angle_deg`` to the pull)
+opens them again; the resistance rises to the hold ``2 k_x Delta (mu + tan beta) /
+(1 - mu tan beta)`` per clip (:func:`retention_force`, :func:`pull_force`); a yielded tab holds
+nothing.
+
 An off-centre envelope (offset e) opens the near tab by Delta + e and the far one by
 Delta - e: the peak force is the same, the near tab's root strain
 ``eps = 3 t delta / (2 L^2)``, ``delta = (Delta + |e|) / sin(theta)``, is higher.
@@ -86,6 +92,9 @@ class ClipGeometry:
     guide_capture: float = 0.003  # half-width the guide tabs capture
     seat_depth: float = 0.003  # from the snap to the limit tab
     seat_stiffness: float = 2.0e5  # bottoming on the limit tab [N/m]
+    # the tips' underside that a seated cable pulled back up meets (assumed: rounded tips
+    # met at 45 deg to the pull); opening the tips over it is the clip's hold
+    retention_angle_deg: float = 45.0
 
 
 @dataclass(frozen=True)
@@ -181,6 +190,44 @@ def force_limit(geom: ClipGeometry, cable_diameter: float,
     return nominal * material.yield_strain / strain if strain > 0 else math.inf
 
 
+def retention_force(geom: ClipGeometry, cable_diameter: float,
+                    material: AbsMaterial | None = None, error: PlacementError | None = None,
+                    ) -> float:
+    """The hold of one intact clip [N]: the pull that opens its two tips back by Delta over
+    their underside (face at ``retention_angle_deg`` to the pull; Bayer's ratio as for the
+    insertion): ``2 k_x Delta (mu + tan beta) / (1 - mu tan beta)``. A tab that yielded
+    (strained past its yield strain on the way in) took a permanent set and holds nothing
+    (assumed: the set exceeds the envelope's margin)."""
+    material = material or AbsMaterial()
+    error = error or PlacementError()
+    _, kx = tab_stiffness(geom, material.youngs_modulus)
+    big = opening(geom, cable_diameter, error.finger_envelope)
+    return 2.0 * kx * big * lead_factor(90.0 - geom.retention_angle_deg, material.friction)
+
+
+def pull_force(lift: np.ndarray, geom: ClipGeometry, cable_diameter: float,
+               material: AbsMaterial | None = None, error: PlacementError | None = None,
+               ) -> np.ndarray:
+    """Resistance [N] (>= 0) of one intact clip to a seated cable lifted by ``lift`` [m]
+    above the snap line: rises linearly as the tips open by ``lift tan(beta)`` to the hold
+    :func:`retention_force` at ``Delta / tan(beta)``, then the cable is out (0)."""
+    material = material or AbsMaterial()
+    error = error or PlacementError()
+    z = np.asarray(lift, dtype=float)
+    hold = retention_force(geom, cable_diameter, material, error)
+    out_at = pull_out_lift(geom, cable_diameter, error)
+    rising = hold * np.clip(z, 0.0, None) / out_at if out_at > 0 else np.zeros_like(z)
+    return np.where(z < out_at, rising, 0.0)
+
+
+def pull_out_lift(geom: ClipGeometry, cable_diameter: float,
+                  error: PlacementError | None = None) -> float:
+    """Lift above the snap line [m] at which a seated cable pops back out of intact tabs."""
+    error = error or PlacementError()
+    big = opening(geom, cable_diameter, error.finger_envelope)
+    return big / math.tan(math.radians(geom.retention_angle_deg))
+
+
 @dataclass(frozen=True)
 class InsertionTrials:
     """Monte Carlo outcome of ``n`` insertions (both ends of a cable) into one clip type."""
@@ -270,4 +317,5 @@ def clip_table(n: int = 4000, seed: int = 0, material: AbsMaterial | None = None
 __all__ = ["CLIP_ANGLES_DEG", "THESIS_FORCE_N", "THESIS_OUTCOMES", "THESIS_TESTS",
            "AbsMaterial", "ClipGeometry", "InsertionTrials", "PlacementError", "clip_table",
            "force_limit", "insertion_force", "lead_factor", "opening", "peak_force",
-           "simulate_insertions", "snap_depth", "tab_stiffness", "tab_strain"]
+           "pull_force", "pull_out_lift", "retention_force", "simulate_insertions",
+           "snap_depth", "tab_stiffness", "tab_strain"]

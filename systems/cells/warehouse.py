@@ -14,6 +14,16 @@ in which every block's top cable comes before its bottom cable can be served
 (:func:`unload_sequence` finds the sequence and checks every removal is physically free;
 an order that cannot be served raises naming the block).
 
+Wiring order (an assumption, the thesis does not state the wiring cell's order): the
+cables "are collected and organized in the same order in which they are produced, ensuring
+traceability for subsequent wiring" (Sec. 1.5.1), the production order being the EPLAN CSV's
+(the Komax works the list top to bottom); we take the CSV order to be the order the wiring
+cell wants. A LIFO fill in production order can NOT serve it (a block's bottom cable comes
+first in the CSV but lies under its top one): :func:`can_serve` says so
+(``csv_order_servable``). :func:`plan_for_wiring` plans from a given wiring order instead:
+the Komax produces the list in the reverse of the wiring order, the robot fills in that
+order, and unloading (popping the stack) hands the cables out in the wiring order.
+
 Capacity: 2 x rows x columns cables; more is an error naming the count (policy: no
 overflow, the caller fills the warehouse in batches of at most ``capacity`` cables).
 """
@@ -140,6 +150,13 @@ def plan_fill(production_order: Sequence[int], layout: WarehouseLayout | None = 
     return FillPlan(layout, tuple(slots))
 
 
+def plan_for_wiring(wiring_order: Sequence[int], layout: WarehouseLayout | None = None,
+                    ) -> FillPlan:
+    """The plan whose LIFO unload serves ``wiring_order``: the cables produced and placed in
+    its reverse (``fill_order: reverse_of_wiring``); the plan's slots are in fill order."""
+    return plan_fill(list(reversed(list(wiring_order))), layout)
+
+
 def unload_sequence(plan: FillPlan, wiring_order: Sequence[int] | None = None) -> list[Slot]:
     """The slots to empty, in ``wiring_order`` (default: the LIFO order), each one free when
     it is taken (no cable on top of it in its block).
@@ -176,4 +193,4 @@ def can_serve(plan: FillPlan, wiring_order: Sequence[int]) -> bool:
 
 
 __all__ = ["CLIP_PITCH_M", "FillPlan", "Slot", "WarehouseError", "WarehouseLayout",
-           "can_serve", "plan_fill", "unload_sequence"]
+           "can_serve", "plan_fill", "plan_for_wiring", "unload_sequence"]

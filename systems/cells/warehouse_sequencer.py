@@ -15,18 +15,23 @@ strain, :func:`ura.systems.cells.clips.force_limit`). The insertion starts once 
 settled just above the clips (every joint within ``reach_tol``). After the snap (a peak of at
 least half the clip's nominal force ``snap_force``, then the force falling below
 ``snap_fraction`` of it) a force rising again is the limit tab under the cable:
-seated, the fingertips open. Before the snap, above the limit -> the insertion is
+seated. Before the snap, above the limit -> the insertion is
 flagged failed, the arm backs out to just above B and retries, up to ``max_attempts``; a descent
 that ends without the snap (the force falling below ``snap_fraction`` of its peak) is a
-failure too. After the last failed attempt the cable is released above the slot (rejected)
-and the slot stays empty.
+failure too. Retention check (operations with ``b_check``): once seated, the still-gripped
+cable is lifted to ``b_check`` above the snap line; intact tabs resist (the wrist reads a
+pull, a negative insertion force), yielded ones do not: a settled pull below ``hold_threshold``
+is a
+failed attempt too (flagged, backed out with the cable, retried); a pull that reaches it:
+the fingertips open. After the last failed attempt the cable is released above the slot
+(rejected) and the slot stays empty.
 
 Ports: inputs ``position_measured`` (n,), ``gripper_status`` (4,) (the 2FG7's),
 ``insertion_force`` (1,); outputs ``position_command`` (n,) [rad], ``gripper_command`` (2,)
-(jaw width [m], force [N]), ``progress`` (9,) = (operation, phase, attempt, operations done,
+(jaw width [m], force [N]), ``progress`` (10,) = (operation, phase, attempt, operations done,
 operations failed (cable rejected or nothing to grip), retries, insertion attempts flagged
-failed, finished, peak force of the current insertion [N]). State: one abstract
-:class:`SequencerState`, updated every ``period``.
+failed, finished, peak force of the current insertion [N], retention checks failed).
+State: one abstract :class:`SequencerState`, updated every ``period``.
 """
 
 from __future__ import annotations
@@ -45,6 +50,7 @@ PHASES = (
     ("a_up", "a_above", "short"), ("b_above", "b_above", "move"), ("b_pre", "b_pre", "short"),
     ("b_down", "b", "insert"), ("release", "b", "release"), ("b_up", "b_above", "short"),
     ("back_out", "b_pre", "short"), ("reject", "b_pre", "release"),
+    ("pull_check", "b_check", "check"),
 )
 PHASE = {name: k for k, (name, _, _) in enumerate(PHASES)}
 
@@ -60,6 +66,10 @@ class Operation:
     b_pre: np.ndarray  # just above B: the slow final stroke (the insertion) starts here
     b: np.ndarray
     insert: bool  # monitor the insertion force on the way down to b
+    # the retention check after the snap: lift the still-gripped cable to b_check (above the
+    # snap line) and require a pull of at least hold_threshold [N]; None: no check
+    b_check: np.ndarray | None = None
+    hold_threshold: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -72,6 +82,7 @@ class SequencerTiming:
     settle: float = 0.3  # [s] after the insertion stroke, the longest wait for the snap
     reach_timeout: float = 1.0  # [s] the longest wait for the arm to settle above the clips
     reach_tol: float = 2e-3  # [rad] settled: every joint within this of its target
+    check: float = 0.3  # [s] the retention check's lift
 
 
 @dataclass(frozen=True)
@@ -86,7 +97,9 @@ class SequencerState:
     done: int = 0
     failed: int = 0
     retried: int = 0
-    flagged: int = 0  # insertion attempts flagged failed (force over the limit / no snap)
+    flagged: int = 0  # insertion attempts flagged failed (over the limit / no snap / no hold)
+    pull: float = 0.0  # the pull read in the current retention check [N]
+    unretained: int = 0  # retention checks failed (a seated cable that did not hold)
     finished: bool = False
     results: tuple[int, ...] = ()  # per operation: 0 pending, 1 done, 2 failed
 
@@ -129,7 +142,7 @@ class WarehouseSequencer(LeafSystem):
         deps = {self.abstract_state_ticket(self._state), self.time_ticket()}
         self.DeclareVectorOutputPort("position_command", n, self._command, deps)
         self.DeclareVectorOutputPort("gripper_command", 2, self._gripper_command, deps)
-        self.DeclareVectorOutputPort("progress", 9, self._progress, deps)
+        self.DeclareVectorOutputPort("progress", 10, self._progress, deps)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period, 0.0, self._update)
 
     # ------------------------------------------------------------------ helpers
@@ -139,7 +152,8 @@ class WarehouseSequencer(LeafSystem):
     def _duration(self, phase: int) -> float:
         kind = PHASES[phase][2]
         t = self.timing
-        return {"move": t.move, "short": t.short, "insert": t.insert}.get(kind, 0.0)
+        return {"move": t.move, "short": t.short, "insert": t.insert,
+                "check": t.check}.get(kind, 0.0)
 
     def _target(self, st: SequencerState) -> np.ndarray:
         if st.finished:
@@ -161,14 +175,14 @@ class WarehouseSequencer(LeafSystem):
         st = self._st(context)
         name = PHASES[st.phase][0]
         holding = not st.finished and name in ("grip", "a_up", "b_above", "b_pre", "b_down",
-                                                "back_out")
+                                                "back_out", "pull_check")
         jaw = self.gripper.close_fingertips if holding else self.gripper.open_fingertips
         out.SetFromVector([jaw, self.grip_force])
 
     def _progress(self, context: Context, out: BasicVector) -> None:
         st = self._st(context)
         out.SetFromVector([st.op, st.phase, st.attempt, st.done, st.failed, st.retried,
-                           st.flagged, float(st.finished), st.peak])
+                           st.flagged, float(st.finished), st.peak, st.unretained])
 
     def _go(self, st: SequencerState, phase: str, t: float, **changes) -> SequencerState:
         """Start ``phase`` at t from where the current reference is."""
@@ -185,6 +199,30 @@ class WarehouseSequencer(LeafSystem):
         if st.op + 1 >= len(self.ops):
             return replace(st, finished=True, **common)
         return replace(st, op=st.op + 1, **common)
+
+    def _seated(self, st: SequencerState, op: Operation, t: float) -> SequencerState:
+        """After the snap: the retention check if the operation has one, else release."""
+        if op.b_check is None:
+            return self._go(st, "release", t)
+        return self._go(st, "pull_check", t, pull=0.0)
+
+    def _check(self, st: SequencerState, op: Operation, context: Context, t: float,
+               elapsed: float) -> SequencerState:
+        """The retention check: once the lift is done and the arm has settled at b_check
+        (every joint within ``reach_tol``, or ``reach_timeout`` passed), the pull (minus the
+        insertion force) must reach the operation's hold threshold (then release); otherwise
+        the cable did not hold: flagged, backed out with the cable still gripped, retried.
+        The settled reading, not the peak: the arm's overshoot past b_check would raise one
+        intact clip's resistance toward two clips' (the resistance grows with the lift)."""
+        pull = -float(self._force.Eval(context)[0])
+        late = elapsed - self.timing.check
+        error = np.abs(np.asarray(self._q.Eval(context)) - op.b_check).max()
+        if late < 0 or (error > self.timing.reach_tol and late < self.timing.reach_timeout):
+            return replace(st, pull=pull)
+        if pull >= op.hold_threshold:
+            return self._go(st, "release", t, pull=pull)
+        return self._go(st, "back_out", t, pull=pull, flagged=st.flagged + 1,
+                        unretained=st.unretained + 1)
 
     # ------------------------------------------------------------------ update
     def _update(self, context: Context, state: State) -> None:
@@ -211,6 +249,8 @@ class WarehouseSequencer(LeafSystem):
             if name == "reject":
                 return self._next_op(st, t, 2)
             return self._go(st, "b_up", t)
+        if name == "pull_check":
+            return self._check(st, op, context, t, elapsed)
         if name == "b_down" and op.insert:
             force = float(self._force.Eval(context)[0])
             peak = max(st.peak, force)
@@ -219,7 +259,7 @@ class WarehouseSequencer(LeafSystem):
             snapped = st.snapped or (peak > 0.5 * self.snap_force
                                      and force < self.snap_fraction * peak)
             if st.snapped and force > self.snap_fraction * st.peak:
-                return self._go(st, "release", t)  # past the snap, on the limit tab: seated
+                return self._seated(st, op, t)  # past the snap, on the limit tab: seated
             st = replace(st, peak=peak, snapped=snapped)
             if not snapped and force > self.force_limit:
                 return self._go(st, "back_out", t, flagged=st.flagged + 1)
@@ -237,7 +277,7 @@ class WarehouseSequencer(LeafSystem):
                                                  and late < self.timing.reach_timeout):
                     return st  # the arm lags its reference: wait for it and the snap
                 return self._go(st, "back_out", t, flagged=st.flagged + 1)
-            return self._go(st, "release", t)
+            return self._seated(st, op, t) if op.insert else self._go(st, "release", t)
         if name == "back_out":
             if st.attempt + 1 < self.max_attempts:
                 return self._go(st, "b_down", t, attempt=st.attempt + 1, peak=0.0,

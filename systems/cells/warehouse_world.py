@@ -13,14 +13,21 @@ draw (placement error: lateral and yaw, per clip; printed-ABS scatter of E, mu a
 yield strain), as in :func:`ura.systems.cells.clips.simulate_insertions`. Outcomes: an offset
 beyond the guides' capture jams on the guide tabs (the force climbs at ``jam_stiffness``);
 otherwise the force follows the clip's curve, and past the snap the cable is seated; if a tab
-strained past its yield strain the cable is not retained (ground truth the controller does
-not see: ``world_log``'s not_retained). Releasing a seated cable puts it in the slot, at the
-delivery point delivers it, anywhere else drops it (rejected).
+strained past its yield strain that clip does not retain the cable (``yield_events``: seated
+attempts with a yielded tab, ground truth). The controller sees it only through the force:
+a seated cable lifted back above the snap line while still gripped is resisted by each intact
+clip (:func:`~ura.systems.cells.clips.pull_force`, read as a negative insertion force: a
+pull), by nothing at a yielded one. Releasing a seated cable puts it in the slot (if a tab
+yielded: lost, ``not_retained``), at the delivery point delivers it, anywhere else drops it
+(rejected). Every contact after a withdrawal (the TCP back above the clips' first contact by
+``withdraw_height``) is a new attempt with a new draw (a retry meets fresh tabs: the model
+does not carry a yielded tab over to the next attempt).
 
 Ports: inputs ``tcp_position`` (3,) [m] (world), ``gripper_status`` (4,) (the 2FG7's);
 outputs ``object_diameter`` (1,) [m] (NaN: nothing), ``insertion_force`` (1,) [N],
-``world_log`` (6,) = (held cable or -1, cables at the Komax, cables in slots, not retained,
-rejected, delivered), ``delivered_order`` (n,) cable indices in delivery order (-1 pad).
+``world_log`` (7,) = (held cable or -1, cables at the Komax, cables in slots, not retained,
+rejected, delivered, yield events), ``delivered_order`` (n,) cable indices in delivery order
+(-1 pad).
 State: one abstract :class:`WorldState`, updated every ``period``.
 """
 
@@ -39,6 +46,8 @@ from .clips import (
     PlacementError,
     insertion_force,
     opening,
+    pull_force,
+    pull_out_lift,
     snap_depth,
     tab_stiffness,
     tab_strain,
@@ -60,6 +69,7 @@ class CellGeometry:
     approach_height: float = 0.05  # above a pick / contact point
     grasp_tol: float = 0.005  # TCP within this of a cable to grip it
     jam_stiffness: float = 5.0e4  # the envelope on the guide tabs [N/m]
+    withdraw_height: float = 0.004  # above first contact: the attempt is over [m]
 
     def contact(self, plan: FillPlan, slot_index: int) -> np.ndarray:
         """(3,) TCP position at first contact with the clips of plan slot ``slot_index``."""
@@ -76,11 +86,13 @@ class WorldState:
     contact_slot: int = -1  # slot of the current attempt (-1: none)
     seated: bool = False
     overloaded: bool = False
+    yielded: tuple[bool, bool] = (False, False)  # per clip: a tab strained past yield
     sample: tuple[float, ...] = ()  # e1, e2, E1, E2, mu1, mu2, eps_y x4
     gripped: bool = False
     delivered: tuple[int, ...] = field(default_factory=tuple)
     not_retained: int = 0
     rejected: int = 0
+    yield_events: int = 0  # seated attempts with a yielded tab (ground truth)
 
     def __deepcopy__(self, memo: dict) -> WorldState:
         # immutable (frozen, tuples of numbers and strings): Drake's state copies share it
@@ -104,6 +116,8 @@ class WarehouseWorld(LeafSystem):
         self.material = material or AbsMaterial()
         self.error = error or PlacementError()
         n = len(self.diameters)
+        # the Komax hands the cables out in the plan's fill order (its slots' order)
+        self._production = [s.cable for s in plan.slots]
         self._contacts = np.array([self.geometry.contact(plan, k) for k in range(len(plan.slots))])
         if mode == FILL:
             state0 = WorldState(("komax",) * n, (), 0, attempts=(0,) * n)
@@ -119,7 +133,7 @@ class WarehouseWorld(LeafSystem):
         deps = {self.abstract_state_ticket(self._state), self._tcp.ticket()}
         self.DeclareVectorOutputPort("object_diameter", 1, self._object, deps)
         self.DeclareVectorOutputPort("insertion_force", 1, self._force, deps)
-        self.DeclareVectorOutputPort("world_log", 6, self._log,
+        self.DeclareVectorOutputPort("world_log", 7, self._log,
                                      {self.abstract_state_ticket(self._state)})
         self.DeclareVectorOutputPort("delivered_order", max(n, 1), self._order,
                                      {self.abstract_state_ticket(self._state)})
@@ -146,7 +160,7 @@ class WarehouseWorld(LeafSystem):
         """(cable, slot index or -1) the fingertips would close on at ``tcp``; (-1, -1)."""
         near_komax = np.linalg.norm(tcp - np.asarray(self.geometry.komax_release))
         if st.next_komax < len(self.diameters) and near_komax <= self.geometry.grasp_tol:
-            return st.next_komax, -1
+            return self._production[st.next_komax], -1
         k, cable = self._free_slot_cable(st, tcp)
         return cable, k
 
@@ -204,6 +218,8 @@ class WarehouseWorld(LeafSystem):
             return 2.0 * self.geometry.jam_stiffness * depth
         d = self.diameters[st.held]
         total = 0.0
+        if st.seated:
+            return self._seated_force(st, depth, d)
         for i in range(2):
             m = replace(self.material, youngs_modulus=st.sample[2 + i],
                         friction=st.sample[4 + i])
@@ -211,10 +227,26 @@ class WarehouseWorld(LeafSystem):
                                            offset=float(offsets[i]))[0])
         return total  # the two clips of the cable's ends
 
+    def _seated_force(self, st: WorldState, depth: float, d: float) -> float:
+        """A seated cable: the limit tab below the seat, the intact clips' pull resistance
+        (negative) above the snap line, nothing in between."""
+        snap = snap_depth(self.clip, d, self.error)
+        if depth >= snap:
+            f = insertion_force(np.array([depth]), self.clip, d, self.material, self.error)[0]
+            return 2.0 * float(f)  # 0 in the seat, the limit tab below it
+        total = 0.0
+        for i in range(2):
+            if st.yielded[i]:
+                continue
+            m = replace(self.material, youngs_modulus=st.sample[2 + i],
+                        friction=st.sample[4 + i])
+            total -= float(pull_force(np.array([snap - depth]), self.clip, d, m, self.error)[0])
+        return total
+
     def _log(self, context: Context, out: BasicVector) -> None:
         st = self._st(context)
         out.SetFromVector([st.held, len(self.diameters) - st.next_komax, len(st.occupied),
-                           st.not_retained, st.rejected, len(st.delivered)])
+                           st.not_retained, st.rejected, len(st.delivered), st.yield_events])
 
     def _order(self, context: Context, out: BasicVector) -> None:
         st = self._st(context)
@@ -250,7 +282,8 @@ class WarehouseWorld(LeafSystem):
     def _release(self, st: WorldState, tcp: np.ndarray) -> WorldState:
         where = list(st.where)
         c = st.held
-        base = dict(held=-1, contact_slot=-1, seated=False, overloaded=False)
+        base = dict(held=-1, contact_slot=-1, seated=False, overloaded=False,
+                    yielded=(False, False))
         if st.contact_slot >= 0 and st.seated:
             if st.overloaded:
                 where[c] = "lost"
@@ -274,23 +307,33 @@ class WarehouseWorld(LeafSystem):
             attempts = list(st.attempts)
             attempts[st.held] += 1
             return replace(st, attempts=tuple(attempts), contact_slot=k, seated=False,
-                           overloaded=False, sample=self._draw(st.held, attempts[st.held]))
+                           overloaded=False, yielded=(False, False),
+                           sample=self._draw(st.held, attempts[st.held]))
         depth = float(self._contacts[st.contact_slot, 2] - tcp[2])
-        if depth < -0.01:  # withdrawn: the attempt is over
-            return replace(st, contact_slot=-1, seated=False, overloaded=False)
+        if depth < -self.geometry.withdraw_height:  # withdrawn: the attempt is over
+            return replace(st, contact_slot=-1, seated=False, overloaded=False,
+                           yielded=(False, False))
         offsets = self._offsets(st, tcp)
         d = self.diameters[st.held]
-        if st.seated or self._jammed(offsets) or depth < snap_depth(self.clip, d, self.error):
+        snap = snap_depth(self.clip, d, self.error)
+        if st.seated:
+            if not all(st.yielded) and snap - depth >= pull_out_lift(self.clip, d, self.error):
+                # pulled back out of the intact tabs
+                return replace(st, seated=False, overloaded=False, yielded=(False, False))
+            return st
+        if self._jammed(offsets) or depth < snap:
             return st
         big = opening(self.clip, d, self.error.finger_envelope)
-        overloaded = False
+        yielded = []
         for i in range(2):
             _, kx = tab_stiffness(self.clip, st.sample[2 + i])
             kg = self.error.lateral_stiffness
             y = min(abs(float(offsets[i])) * kg / (kg + 2.0 * kx), big)
             strains = (tab_strain(self.clip, big + y), tab_strain(self.clip, big - y))
-            overloaded |= any(s > st.sample[6 + 2 * i + j] for j, s in enumerate(strains))
-        return replace(st, seated=True, overloaded=overloaded)
+            yielded.append(any(s > st.sample[6 + 2 * i + j] for j, s in enumerate(strains)))
+        overloaded = any(yielded)
+        return replace(st, seated=True, overloaded=overloaded, yielded=tuple(yielded),
+                       yield_events=st.yield_events + overloaded)
 
 
 __all__ = ["FILL", "UNLOAD", "CellGeometry", "WarehouseWorld", "WorldState"]
