@@ -123,9 +123,9 @@ def _mesh_boxes(rdf) -> np.ndarray:
 
 
 def _chain(rdf) -> np.ndarray:
-    from ura.systems.tp.collision_model import _chain_distances
+    from ura.systems.tp.collision_model import chain_distances
 
-    return _chain_distances(rdf)
+    return chain_distances(rdf)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

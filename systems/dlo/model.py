@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ura.systems.tp._csolver import jit
+from ura.systems.common.numba_jit import jit
 
 __all__ = ["CableParams", "cable_forces", "forces_into", "energies", "elastic_energy",
            "elastic_gradient", "straight_cable", "params_arrays"]

@@ -27,10 +27,10 @@ allocating convenience form (one ``w`` per call).
 from __future__ import annotations
 
 import math
-import warnings
-from typing import Any
 
 import numpy as np
+
+from ura.systems.common.numba_jit import jit  # re-exported (the former home of jit)
 
 try:  # pragma: no cover - exercised through AVAILABLE
     import numba
@@ -42,18 +42,6 @@ __all__ = ["AVAILABLE", "SAT_NONE", "SAT_PRIORITY", "SAT_UNIFORM", "dot", "jit",
 
 AVAILABLE = numba is not None
 SAT_PRIORITY, SAT_UNIFORM, SAT_NONE = 0, 1, 2
-
-
-def jit(fn: Any) -> Any:
-    """``numba.njit(cache=True, nogil=True)`` (in memory where no cache is writable)."""
-    if numba is None:  # pragma: no cover
-        return fn
-    try:
-        return numba.njit(cache=True, nogil=True)(fn)
-    except RuntimeError:  # pragma: no cover - no cache locator
-        warnings.warn("numba cannot cache the TP kernels (no writable cache directory; set "
-                      "NUMBA_CACHE_DIR): they are compiled in every process", stacklevel=2)
-        return numba.njit(cache=False, nogil=True)(fn)
 
 
 @jit

@@ -49,6 +49,7 @@ __all__ = [
     "CollisionRobot",
     "SelfCollisionMap",
     "barrier_rate",
+    "chain_distances",
 ]
 
 
@@ -160,9 +161,9 @@ def _rdf_neighbours(rdf: Any) -> set[tuple[int, int]]:
     return pairs
 
 
-def _chain_distances(rdf: Any) -> np.ndarray:
-    """(L, L) number of joints between RDF links along the kinematic tree (BFS over the
-    neighbour pairs of :func:`_rdf_neighbours`)."""
+def chain_distances(rdf: Any) -> np.ndarray:
+    """(L, L) int64 number of joints between RDF links along the kinematic tree (BFS over
+    the neighbour pairs of :func:`_rdf_neighbours`; int64 max where not connected)."""
     L = len(rdf.link_names)
     adjacent = [[] for _ in range(L)]
     for a, b in _rdf_neighbours(rdf):
@@ -180,6 +181,9 @@ def _chain_distances(rdf: Any) -> np.ndarray:
                         nxt.append(b)
             frontier = nxt
     return out
+
+
+_chain_distances = chain_distances  # the former private name
 
 
 class SelfCollisionMap:
@@ -221,7 +225,7 @@ class SelfCollisionMap:
                     d = np.asarray(m.distance, float)
                     dmin[:, b] = np.minimum(dmin[:, b], d)
                     dmax[:, b] = np.maximum(dmax[:, b], np.where(np.isfinite(d), d, np.inf))
-            chain = _chain_distances(rdf)
+            chain = chain_distances(rdf)
             for a in range(L):
                 for b in range(L):
                     ok = (chain[a, b] >= chain_gap and dmin[a, b] < never and dmin[b, a] < never
