@@ -33,6 +33,11 @@ class DloStability:
     # Also run the explicit rows on the cable length inside the range where the step bound
     # predicts the thesis's pattern (table_3_1_pattern_length in the metrics).
     pattern_check: bool = True
+    # The forward-Euler reading (table_3_1_forward_euler): its horizon [s] (0: skip; row 5
+    # costs ~12 s of wall time per simulated second) and its k_d [N s/m] per mass (chosen,
+    # heavily damped: not in the thesis).
+    forward_euler_horizon: float = 1.0
+    forward_euler_damping: float = 2.0
 
     def check(self, scenario: typing.Any) -> list[str]:
         errors = []
@@ -40,8 +45,10 @@ class DloStability:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 errors.append(f"app.{name}: must be > 0, got {value}")
-        if not (math.isfinite(self.damping) and self.damping >= 0):
-            errors.append(f"app.damping: must be >= 0, got {self.damping}")
+        for name in ("damping", "forward_euler_horizon", "forward_euler_damping"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                errors.append(f"app.{name}: must be >= 0, got {value}")
         if scenario.duration <= 0:
             errors.append(f"duration: the rows need a horizon > 0 s, got {scenario.duration}")
         return errors

@@ -7,10 +7,12 @@ import pytest
 
 from ura.systems.dlo.model import CableParams
 from ura.systems.dlo.randomization import RANGES, choose_step, evaluate, sample_params
-from ura.systems.dlo.stability import explicit_step_bound
+from ura.systems.dlo.stability import explicit_step_bound, simulate_explicit, step_growth_rate
 from ura.systems.dlo.table import (
+    FORWARD_EULER_DAMPING,
     THESIS_ROWS,
     explicit_row,
+    fitted_length,
     implicit_run,
     initial_state,
     pattern_length_range,
@@ -31,14 +33,52 @@ def test_physical_cable_is_far_inside_the_bound_on_every_row() -> None:
 
 
 def test_pattern_length_reproduces_the_thesis_pattern() -> None:
-    """At a cable length inside pattern_length_range the simulated explicit rows follow the
-    thesis: rows 1-3 stable, row 4 unstable (row 5 at 1e-7 s: bound 43x the step, not
-    simulated here: 5e5 steps)."""
+    """At the FITTED cable length (inside pattern_length_range: fitted to the five outcomes,
+    not a prediction) the simulated explicit rows follow the thesis: rows 1-3 stable, row 4
+    unstable (row 5 at 1e-7 s: bound 43x the step, not simulated here: 5e5 steps)."""
     lo, hi = pattern_length_range(BASE)
     assert 0.01 < lo < hi < 0.03
-    short = BASE.with_(length=float(np.sqrt(lo * hi)))
+    assert lo < fitted_length(BASE) < hi
+    short = BASE.with_(length=fitted_length(BASE))
     outcome = [explicit_row(short, row, 0.02).stable for row in THESIS_ROWS[:4]]
     assert outcome == [True, True, True, False]
+
+
+def test_forward_euler_reading_growth_rates_follow_the_damping() -> None:
+    """Forward Euler on the physical cable: linearised growth ~(lambda dt - gamma) / 2, so with
+    the air-like k_d = 1e-3 N s/m rows 1-4 all grow; with the chosen k_d = 2 N s/m only row 4
+    does (reviewer: 0, 0, 0, +48, 0 1/s). The semi-implicit step never grows at these dt."""
+    def rates(base: CableParams, scheme: str) -> list[float]:
+        out = []
+        for r in THESIS_ROWS:
+            p = row_params(base, r)
+            out.append(step_growth_rate(p, initial_state(p)[0], np.array([0]), r.dt_s, scheme))
+        return out
+
+    light = rates(BASE, "forward")
+    assert all(g > 1.0 for g in light[:4]), light
+    heavy = rates(BASE.with_(damping=FORWARD_EULER_DAMPING), "forward")
+    assert heavy[3] == pytest.approx(48.3, rel=0.05), heavy
+    assert all(g < 0.1 for i, g in enumerate(heavy) if i != 3), heavy  # < 0.1 e-fold in 1 s
+    semi = rates(BASE, "semi_implicit")
+    assert max(semi) < 1e-3, semi
+
+
+def test_energy_criterion_catches_forward_eulers_saturating_row_4() -> None:
+    """Forward Euler, row 4, k_d = 2 N s/m: the axial modes grow at +48 1/s until the springs'
+    nonlinearity caps them (stretch of a few %, never the 2x stretch criterion). The energy
+    criterion flags it at ~0.5 s (thesis: 0.4 s); with the energy criterion switched off the
+    run stays finite and under the stretch limit: the growth saturates, it does not explode."""
+    p = row_params(BASE.with_(damping=FORWARD_EULER_DAMPING), THESIS_ROWS[3])
+    x0, v0, idx = initial_state(p)
+    caught = simulate_explicit(p, x0, v0, 5e-6, 1.0, idx, scheme="forward")
+    assert not caught.stable and 0.3 < caught.seconds_to_instability < 0.7
+    blind = simulate_explicit(p, x0, v0, 5e-6, 1.0, idx, energy_tol=np.inf, scheme="forward")
+    assert blind.stable  # no blow-up: only the energy shows it
+    mech = blind.records[:, 1:4].sum(axis=1)
+    scale = p.total_mass * p.gravity * p.length
+    assert mech.max() - mech[0] > 5.0 * scale  # saturated high-frequency energy >> M g L
+    assert np.all(np.isfinite(blind.records))
 
 
 @pytest.mark.parametrize("row", [THESIS_ROWS[0], THESIS_ROWS[3]])

@@ -7,6 +7,12 @@ computed when the metrics are asked for (:func:`ura.systems.dlo.table.table_3_1`
 rows with the thesis's explicit fixed step (semi-implicit Euler, numba) and with Drake's
 implicit Euler on CableSystem, each for the run's simulated time. There is no robot and no
 hardware backend.
+
+The headline ``table_3_1`` is the physical cable (every explicit row stable). The two readings
+that reproduce the thesis's pattern, each with one fitted number (:mod:`ura.systems.dlo.table`),
+are reported beside it: ``table_3_1_fitted_length`` (semi-implicit Euler on the ~2 cm cable
+whose length is fitted to the five outcomes) and ``table_3_1_forward_euler`` (forward Euler on
+the physical cable with a chosen heavy damping, for ``forward_euler_horizon`` seconds).
 """
 
 from __future__ import annotations
@@ -22,7 +28,14 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from ura.systems.dlo.model import CableParams
 from ura.systems.dlo.system import Attachment, CableSystem
-from ura.systems.dlo.table import THESIS_ROWS, initial_state, pattern_length_range, table_3_1
+from ura.systems.dlo.table import (
+    FITTED_LENGTH_NOTE,
+    THESIS_ROWS,
+    forward_euler_rows,
+    initial_state,
+    pattern_length_range,
+    table_3_1,
+)
 
 from ..app import AppDiagram, Logs, add_logger
 from ..scenario import Scenario, ScenarioError
@@ -81,17 +94,50 @@ def _metrics(app: Any, cache: dict[str, Any], data: Logs) -> dict[str, Any]:
         L = float(np.sqrt(lengths[0] * lengths[1]))
         short = table_3_1(base.with_(length=L), horizon, implicit=False)  # explicit rows only
         cache["short"] = short
-        out["table_3_1_pattern_length"] = {"length_m": L, "rows": _public(short)}
+        out["table_3_1_fitted_length"] = {"value": L, "note": FITTED_LENGTH_NOTE,
+                                          "range_m": out["pattern_length_range_m"],
+                                          "rows": _public(short)}
+    if app.forward_euler_horizon > 0:
+        fe = forward_euler_rows(base, app.forward_euler_horizon, app.forward_euler_damping)
+        cache["forward"] = fe
+        out["table_3_1_forward_euler"] = {
+            "scheme": "forward Euler (x += dt v; v += dt a(x, v)), fixed dt, physical cable",
+            "damping_N_s_m": app.forward_euler_damping,
+            "damping_per_mass_rate_1_s": app.forward_euler_damping / base.mass,
+            "damping_note": "chosen (heavily damped), not in the thesis: a fit too",
+            "horizon_s": app.forward_euler_horizon, "rows": _public(fe)}
+    out["pattern_readings"] = _readings(out)
     return out
 
 
+def _readings(out: dict[str, Any]) -> dict[str, str]:
+    """Which reading reproduces the thesis's pattern, and at what cost (module docstring)."""
+    def match(key: str) -> bool | None:
+        rows = out.get(key, {}).get("rows") if key in out else None
+        return None if not rows else all(r["explicit_stable"] == r["thesis_stable"]
+                                         for r in rows)
+
+    return {
+        "physical_semi_implicit": "every row stable (bound >= 0.19 ms >> 5 us): row 4 differs",
+        "fitted_length_semi_implicit": (
+            f"pattern reproduced: {match('table_3_1_fitted_length')}; cost: the length is "
+            "fitted to the 5 outcomes (L / d ~ 5), row 4 diverges in ~0.15 ms, not 0.4 s"),
+        "forward_euler_physical": (
+            f"pattern reproduced: {match('table_3_1_forward_euler')}; cost: k_d chosen "
+            "(2000 x the air-like default), forward rather than semi-implicit Euler; row 4 "
+            "saturates after ~0.5 s as the thesis's 0.4 s"),
+    }
+
+
 def plot_table(path: Path, rows: list[dict[str, Any]], title: str,
-               short: list[dict[str, Any]] | None = None) -> Path:
+               short: list[dict[str, Any]] | None = None,
+               forward: list[dict[str, Any]] | None = None) -> Path:
     """Per row: mechanical energy vs time (explicit, implicit) and the tip's x-z path (Fig.
-    3.3-like); a third column with the explicit energy of the pattern-length cable."""
+    3.3-like); a third column with the explicit energy of the FITTED-length cable, a fourth with
+    the forward-Euler reading's energy (physical cable, chosen k_d)."""
     import matplotlib.pyplot as plt
 
-    cols = 3 if short else 2
+    cols = 2 + bool(short) + bool(forward)
     fig, axes = plt.subplots(len(rows), cols, figsize=(4.2 * cols, 2.3 * len(rows)),
                              squeeze=False)
     for i, r in enumerate(rows):
@@ -117,9 +163,19 @@ def plot_table(path: Path, rows: list[dict[str, Any]], title: str,
             ax.set_yscale("symlog", linthresh=1e-6)
             state = "stable" if short[i]["explicit_stable"] else (
                 f"unstable at {short[i]['explicit_seconds_to_instability']:g} s")
-            ax.set_title(f"L = pattern length: explicit {state}", fontsize=8)
+            ax.set_title(f"FITTED length: semi-implicit {state}", fontsize=8)
             ax.set_ylabel("E_mech - E_0 [J]")
             ax.locator_params(axis="x", nbins=4)
+        if forward:
+            s = forward[i]["_explicit"]
+            ax = axes[i, -1]
+            e = s[:, 1:4].sum(axis=1)
+            ax.plot(s[:, 0], e - e[0])
+            ax.set_yscale("symlog", linthresh=1e-4)
+            state = "stable" if forward[i]["explicit_stable"] else (
+                f"unstable at {forward[i]['explicit_seconds_to_instability']:g} s")
+            ax.set_title(f"forward Euler, k_d chosen: {state}", fontsize=8)
+            ax.set_ylabel("E_mech - E_0 [J]")
     for ax in axes[-1]:
         ax.set_xlabel("t [s]")
     axes[-1, 1].set_xlabel("tip x [m]")
@@ -156,7 +212,7 @@ def build_dlo_stability_diagram(scenario: Scenario, meshcat: Meshcat | None = No
     def plot(path: Path, data: Logs, title: str) -> Path:
         if "rows" not in cache:
             _metrics(app, cache, data)
-        return plot_table(path, cache["rows"], title, cache.get("short"))
+        return plot_table(path, cache["rows"], title, cache.get("short"), cache.get("forward"))
 
     return AppDiagram(diagram=builder.Build(), station=DloStation(station_diagram, cable=cable),
                       loggers=loggers, metrics=lambda data: _metrics(app, cache, data),

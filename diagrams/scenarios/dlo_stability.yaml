@@ -23,3 +23,7 @@ app: !DloStability
   damping: 0.001
   implicit_dt: 0.001
   pattern_check: true
+  # Forward Euler on the physical cable with k_d = 2 N s/m per mass (chosen, heavily damped:
+  # not in the thesis) for 1 s: the rival reading of "explicit" (table_3_1_forward_euler).
+  forward_euler_horizon: 1.0
+  forward_euler_damping: 2.0

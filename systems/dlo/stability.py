@@ -18,6 +18,14 @@ Instability criterion (:func:`simulate_explicit`): the state turns non-finite, a
 stretched beyond twice its rest length, or the mechanical energy (kinetic + elastic +
 gravity) rises above its initial value by more than ``energy_tol`` x (M g L) (without input,
 with fixed anchors, it can only fall, bar the O(dt^2) oscillation of the symplectic step).
+A saturating high-frequency growth (forward Euler's row 4 below: the axial modes grow until the
+springs' nonlinearity caps them at a stretch of a few %, ~40 m/s between neighbours) is caught
+by the energy criterion: its kinetic energy (~10 J) is ~25 x M g L above the start.
+
+The rival reading of the thesis's "explicit" (``scheme="forward"``): FORWARD Euler, ``x_{k+1} =
+x_k + dt v_k, v_{k+1} = v_k + dt a(x_k, v_k)``, unconditionally unstable without damping: per
+mode it grows at ``~(lambda dt - gamma) / 2`` [1/s] (for ``lambda dt^2, gamma dt << 1``), so the
+damping decides. :func:`step_growth_rate` gives the linearised growth rate of either scheme.
 """
 
 from __future__ import annotations
@@ -32,7 +40,9 @@ from ura.systems.common.numba_jit import jit
 from .model import CableParams, elastic_energy, elastic_gradient, forces_into, params_arrays
 
 __all__ = ["ExplicitRun", "explicit_step_bound", "stiffness_eigenvalue", "simulate_explicit",
-           "gershgorin_eigenvalue"]
+           "gershgorin_eigenvalue", "step_growth_rate", "SCHEMES"]
+
+SCHEMES = ("semi_implicit", "forward")  # Euler variants of simulate_explicit
 
 
 def _hessian(x0: np.ndarray, pa: np.ndarray, idx: np.ndarray, ap: np.ndarray) -> np.ndarray:
@@ -78,13 +88,32 @@ def _damping_rates(p: CableParams, anchor_idx: np.ndarray | None) -> np.ndarray:
     return g
 
 
-def _spectral_radius(A: np.ndarray, b: np.ndarray, dt: float) -> float:
-    """Spectral radius of the semi-implicit Euler step matrix of x'' + diag(b) x' + A x = 0."""
+def _spectral_radius(A: np.ndarray, b: np.ndarray, dt: float, scheme: str = "semi_implicit"
+                     ) -> float:
+    """Spectral radius of the Euler step matrix (``scheme`` semi-implicit or forward) of
+    x'' + diag(b) x' + A x = 0."""
     m = A.shape[0]
     eye = np.eye(m)
     D = eye - dt * np.diag(b)
-    S = np.block([[eye - dt * dt * A, dt * D], [-dt * A, D]])
+    if scheme == "forward":
+        S = np.block([[eye, dt * eye], [-dt * A, D]])
+    else:
+        S = np.block([[eye - dt * dt * A, dt * D], [-dt * A, D]])
     return float(np.abs(np.linalg.eigvals(S)).max())
+
+
+def step_growth_rate(p: CableParams, x0: np.ndarray, anchor_idx: np.ndarray | None, dt: float,
+                     scheme: str = "semi_implicit") -> float:
+    """ln(spectral radius) / dt [1/s] of the linearised Euler step (``scheme`` in
+    :data:`SCHEMES`) at ``x0`` (n, 3) [m], anchors' springs and dampers included: > 0 grows
+    (unstable), <= 0 does not (a mode of growth g reaches e-fold in 1 / g seconds)."""
+    if scheme not in SCHEMES:
+        raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+    pa = params_arrays(p)
+    idx = np.zeros(0, np.int64) if anchor_idx is None else np.asarray(anchor_idx, np.int64)
+    x0 = np.asarray(x0, float)
+    A = _hessian(x0, pa, idx, x0[idx]) / p.mass
+    return math.log(_spectral_radius(A, _damping_rates(p, anchor_idx), dt, scheme)) / dt
 
 
 def explicit_step_bound(p: CableParams, x0: np.ndarray | None = None,
@@ -126,10 +155,10 @@ def explicit_step_bound(p: CableParams, x0: np.ndarray | None = None,
 
 @jit
 def _integrate(x: np.ndarray, v: np.ndarray, pa: np.ndarray, idx: np.ndarray, ap: np.ndarray,
-               dt: float, steps: int, record_every: int, e_limit: float, stretch_limit: float
-               ) -> tuple:
-    """Semi-implicit Euler, fixed anchors. Returns (steps done, failed flag, records (R, 8):
-    t, kinetic, elastic, gravity, dissipated, tip x, y, z)."""
+               dt: float, steps: int, record_every: int, e_limit: float, stretch_limit: float,
+               forward: bool = False) -> tuple:
+    """Semi-implicit (``forward`` False) or forward Euler, fixed anchors. Returns (steps done,
+    failed flag, records (R, 8): t, kinetic, elastic, gravity, dissipated, tip x, y, z)."""
     n = x.shape[0]
     m, grav = pa[0], pa[5]
     av = np.zeros_like(ap)
@@ -184,8 +213,12 @@ def _integrate(x: np.ndarray, v: np.ndarray, pa: np.ndarray, idx: np.ndarray, ap
             break
         for i in range(n):
             for j in range(3):
-                v[i, j] += dt * f[i, j] / m
-                x[i, j] += dt * v[i, j]
+                if forward:  # x from the old velocity
+                    x[i, j] += dt * v[i, j]
+                    v[i, j] += dt * f[i, j] / m
+                else:
+                    v[i, j] += dt * f[i, j] / m
+                    x[i, j] += dt * v[i, j]
         diss += dt * pd
     return steps, False, rec[:r]
 
@@ -202,9 +235,13 @@ class ExplicitRun:
 
 def simulate_explicit(p: CableParams, x0: np.ndarray, v0: np.ndarray, dt: float, horizon: float,
                       anchor_idx: np.ndarray | None = None, record_dt: float = 1e-3,
-                      energy_tol: float = 0.01, stretch_limit: float = 2.0) -> ExplicitRun:
-    """Integrate with the semi-implicit Euler step ``dt`` [s] for ``horizon`` [s], anchors fixed
-    at the anchored masses' initial positions; instability as in the module docstring."""
+                      energy_tol: float = 0.01, stretch_limit: float = 2.0,
+                      scheme: str = "semi_implicit") -> ExplicitRun:
+    """Integrate with the Euler step ``dt`` [s] (``scheme`` "semi_implicit" or "forward") for
+    ``horizon`` [s], anchors fixed at the anchored masses' initial positions; instability as
+    in the module docstring."""
+    if scheme not in SCHEMES:
+        raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
     pa = params_arrays(p)
     idx = np.zeros(0, np.int64) if anchor_idx is None else np.asarray(anchor_idx, np.int64)
     x, v = np.array(x0, float), np.array(v0, float)
@@ -215,5 +252,5 @@ def simulate_explicit(p: CableParams, x0: np.ndarray, v0: np.ndarray, dt: float,
     steps = int(round(horizon / dt))
     every = max(1, int(round(record_dt / dt)))
     done, failed, rec = _integrate(x, v, pa, idx, ap, float(dt), steps, every,
-                                   e0 + energy_tol * scale, stretch_limit)
+                                   e0 + energy_tol * scale, stretch_limit, scheme == "forward")
     return ExplicitRun(not failed, float(done * dt) if failed else None, rec)

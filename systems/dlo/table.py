@@ -10,9 +10,22 @@ implicit Euler integrator on :class:`~.system.CableSystem` at a fixed 1 ms step 
 stable for every row; "stable" there means finite, segment stretch < 2 and mechanical energy
 never above its initial value, the same criterion).
 
-:func:`pattern_length_range` gives the cable lengths for which the step bound predicts the
-thesis's pattern (rows 1-3, 5 stable, row 4 unstable): with the physical 0.9 m cable the bound
-(0.19-0.92 ms) is far above the thesis's 5 us steps, so every explicit row is stable.
+The headline table is the physical 0.9 m cable: there the semi-implicit bound (0.19-0.92 ms)
+is far above the thesis's 5 us steps, so every explicit row is stable (row 4 differs from the
+thesis). Two readings reproduce the thesis's pattern (rows 1-3, 5 stable, row 4 unstable at
+~0.4 s), each at a cost, each with one FITTED number:
+
+* FITTED LENGTH (semi-implicit Euler): :func:`pattern_length_range` picks the cable length
+  (~2 cm) from the five outcomes, one free parameter fitted to five yes/no results, not a
+  prediction. The cost: that "cable" has L / d = 5 and row 4 goes unstable in ~0.15 ms, not
+  the thesis's 0.4 s.
+* FORWARD EULER (:func:`forward_euler_rows`): on the physical cable, forward Euler grows each
+  mode at ~(lambda dt - gamma) / 2 [1/s], so the damping decides. With k_d =
+  :data:`FORWARD_EULER_DAMPING` = 2 N s/m per mass (k_d / m = 434 1/s: heavily damped; CHOSEN,
+  the thesis states no damping value, so it is a fit too) the linearised rates are ~0, 0, 0,
+  +48, 0 1/s: row 4 alone grows, saturating (stretch ~2-3 %) after ~0.5 s, as the thesis's
+  0.4 s. The cost: a damping ~2000 x the air-like default, and forward Euler rather than the
+  semi-implicit step of the engines the thesis uses.
 """
 
 from __future__ import annotations
@@ -24,10 +37,11 @@ from typing import Any
 import numpy as np
 
 from .model import CableParams, straight_cable
-from .stability import ExplicitRun, explicit_step_bound, simulate_explicit
+from .stability import ExplicitRun, explicit_step_bound, simulate_explicit, step_growth_rate
 
-__all__ = ["TableRow", "THESIS_ROWS", "row_params", "initial_state", "explicit_row",
-           "implicit_run", "pattern_length_range", "table_3_1"]
+__all__ = ["TableRow", "THESIS_ROWS", "FORWARD_EULER_DAMPING", "FITTED_LENGTH_NOTE", "row_params",
+           "initial_state", "explicit_row", "implicit_run", "pattern_length_range",
+           "fitted_length", "forward_euler_rows", "table_3_1"]
 
 
 @dataclass(frozen=True)
@@ -50,6 +64,12 @@ THESIS_ROWS: tuple[TableRow, ...] = (
     TableRow(1002.6, 10, 1e-7, True, None),
 )
 ANCHOR = np.array([0.0, 0.0, 1.0])  # [m]
+# k_d [N s/m] per mass of the forward-Euler reading: chosen (heavily damped), not in the thesis
+FORWARD_EULER_DAMPING = 2.0
+FITTED_LENGTH_NOTE = ("fitted to the thesis's outcomes, not a prediction: the one cable length "
+                      "(geometric mean of pattern_length_range) for which the semi-implicit "
+                      "step bound gives the five yes/no outcomes of Table 3.1; at L / d ~ 5 row "
+                      "4 diverges in ~0.15 ms, not the thesis's 0.4 s")
 
 
 def row_params(base: CableParams, row: TableRow) -> CableParams:
@@ -135,6 +155,42 @@ def pattern_length_range(base: CableParams, rows: tuple[TableRow, ...] = THESIS_
     lo = max((c for c, s in crit if s), default=0.0)
     hi = min((c for c, s in crit if not s), default=math.inf)
     return (lo, hi) if lo < hi else None
+
+
+def fitted_length(base: CableParams) -> float | None:
+    """The FITTED cable length [m] (geometric mean of :func:`pattern_length_range`, None if
+    empty): fitted to the thesis's five outcomes, not a prediction (module docstring)."""
+    lengths = pattern_length_range(base)
+    return None if lengths is None else float(math.sqrt(lengths[0] * lengths[1]))
+
+
+def forward_euler_rows(base: CableParams, horizon: float,
+                       damping: float = FORWARD_EULER_DAMPING,
+                       rows: tuple[TableRow, ...] = THESIS_ROWS) -> list[dict[str, Any]]:
+    """The rival reading (module docstring): every row with FORWARD Euler at the row's dt on
+    ``base`` with k_d = ``damping`` [N s/m] per mass, for ``horizon`` [s] (row 5: horizon /
+    1e-7 steps, ~12 s of wall time per simulated second); per row the linearised growth rate
+    [1/s] (:func:`~.stability.step_growth_rate`), the simulated outcome (energy criterion of
+    :func:`~.stability.simulate_explicit`) and the records (``_explicit``)."""
+    out = []
+    for row in rows:
+        p = row_params(base.with_(damping=damping), row)
+        x0, v0, idx = initial_state(p)
+        growth = step_growth_rate(p, x0, idx, row.dt_s, "forward")
+        run = simulate_explicit(p, x0, v0, row.dt_s, horizon, idx,
+                                record_dt=max(row.dt_s, 1e-3), scheme="forward")
+        out.append({
+            "E_MPa": row.E_MPa, "n": row.n, "dt_s": row.dt_s,
+            "explicit_stable": run.stable,
+            "explicit_seconds_to_instability": run.seconds_to_instability,
+            "thesis_stable": row.thesis_stable,
+            "thesis_seconds_to_instability": row.thesis_seconds,
+            "growth_rate_per_s": float(growth),
+            # fewer than one e-fold over the horizon: the linearisation says it stays put
+            "predicted_stable": bool(growth * horizon < 1.0),
+            "_explicit": run.records,
+        })
+    return out
 
 
 def table_3_1(base: CableParams, horizon: float, implicit_dt: float = 1e-3,
