@@ -52,14 +52,15 @@ class HoseCellSpec:
     go_pin_mm: float = 0.0
     nogo_pin_mm: float = 0.0
     # Go/No-Go batch: tests per kind for the Fig. 1.22 statistics (nominal hoses), hoses of
-    # the seeded confusion batch, its class shares (the rest nominal) and the spread of the
-    # nominal class [mm] (normal, clipped to the tolerance); undersized / oversized hoses are
-    # uniform over [lower - 0.1, lower) / (upper, upper + 0.1] mm.
+    # the seeded confusion batch and its class shares (the rest in tolerance). In-tolerance
+    # hoses are uniform over the whole band [lower, upper] (so the band's edges, where the
+    # tactile test is blind, are sampled as often as its middle); undersized / oversized ones
+    # uniform over [lower - out_band, lower) / (upper, upper + out_band] [mm].
     fig_tests: int = 10
     batch: int = 30
     undersize_share: float = 0.3
     oversize_share: float = 0.3
-    id_std_mm: float = 0.008
+    out_band_mm: float = 0.1
     # Workflow (hose_qc_cell): branches, hoses run side by side (seeded diameters and block
     # placement errors), injected failure ("" none, "spiral_exhausted", "gonogo_ambiguous",
     # "cutter_fault", "focus_not_reached", "pick_failed") for the failure-path runs.
@@ -92,7 +93,7 @@ class HoseCellSpec:
         errors = []
         positive = ("C_It_mm", "s_st_mm", "s_t_mm", "insert_speed", "standoff_mm",
                     "clamp_force", "nominal_id_mm", "tolerance_mm", "outer_diameter_mm",
-                    "hose_E", "mu_pin", "search_radius_mm")
+                    "hose_E", "mu_pin", "search_radius_mm", "out_band_mm")
         for name in positive:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):

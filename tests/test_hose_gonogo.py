@@ -13,6 +13,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import VectorLogSink
 
 from ura.diagrams.hose.common import add_hose_cell, wire_controller
+from ura.diagrams.hose.gonogo import hose_batch
 from ura.diagrams.run import run_scenario
 from ura.diagrams.scenario import load_scenario
 from ura.systems.hose.cell import CellLayout, GraspSpec
@@ -123,11 +124,37 @@ def test_hose_go_nogo_app_quick():
     m = run_scenario(sc, progress=False)["metrics"]
     for key in ("false_go_rate", "false_nogo_rate", "confusion", "trials"):
         assert key in m
+    assert m["false_go_undersized"] == 0 and m["false_go_rate"] == 0.0, m["per_hose"]
+    # the blind share of the band is the dead band over the band's width
+    band = 2 * sc.app.tolerance_mm
+    assert m["unresolvable_band_fraction"] == pytest.approx(
+        m["dead_band_interference_mm"] / band, rel=1e-9)
+    assert 0.0 < m["unresolvable_band_fraction"] < 1.0
     assert m["trials"] == 6
     assert np.asarray(m["confusion"]).sum() == 6
     assert m["false_go_undersized"] == 0
     assert m["fig_1_22"]["go_tests_passed"] == 2 and m["fig_1_22"]["nogo_tests_passed"] == 2
     assert m["go_pin_mm"] > 1.55  # guard-banded above the lower limit
+
+
+def test_confusion_batch_samples_the_whole_tolerance_band():
+    """In-tolerance hoses uniform over [lower, upper] (their edges as often as the middle),
+    out-of-tolerance ones uniform in out_band_mm beyond the limits: a 4000-hose batch's
+    classes fill their bands (Kolmogorov-Smirnov distance to the uniform law below its 1 %
+    critical value 1.63 / sqrt(n); the former N(1.6, 0.008 mm) class is at ~0.32)."""
+    sc = load_scenario("hose_go_nogo")
+    spec = dc.replace(sc.app, batch=4000)
+    batch = hose_batch(spec)
+    lo, hi = spec.nominal_id_mm - spec.tolerance_mm, spec.nominal_id_mm + spec.tolerance_mm
+    bands = {"nominal": (lo, hi), "undersize": (lo - spec.out_band_mm, lo),
+             "oversize": (hi, hi + spec.out_band_mm)}
+    for cls, (a, b) in bands.items():
+        d = np.sort([x * 1e3 for c, x in batch if c == cls])
+        assert d.size > 1000
+        assert a <= d[0] and d[-1] <= b
+        u = (d - a) / (b - a)
+        ks = np.max(np.abs(u - np.arange(1, d.size + 1) / d.size))
+        assert ks < 1.63 / np.sqrt(d.size), (cls, ks)
 
 
 @pytest.mark.parametrize("d_mm, expected", [(1.6, "go"), (1.5, "no_go")])

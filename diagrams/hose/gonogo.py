@@ -8,11 +8,20 @@ nominal conditions: the hose tip aligned with the countersunk block, D = 10 mm):
   (expected: Go, Eq. 1.8) and on the No-Go pin (expected: contact before s_t, Eq. 1.9): mean
   and spread of C_I over the passed tests.
 * Confusion: a seeded batch of ``batch`` hoses with known inner diameters (shares of
-  undersized / oversized, the rest nominal with spread ``id_std_mm`` inside the tolerance),
-  each tested on both pins; accepted = Go passed on the Go pin and No-Go passed on the No-Go
-  pin (``gonogo.verdict``). Rows: in tolerance / out of tolerance; columns: accepted /
-  rejected. ``false_go_rate`` = out-of-tolerance hoses accepted, ``false_nogo_rate`` =
-  in-tolerance hoses rejected; ``false_go_undersized`` counts the undersized ones accepted.
+  undersized / oversized uniform in ``out_band_mm`` beyond the limits, the rest uniform over
+  the whole tolerance band: a narrow spread around the nominal would never reach the band's
+  edges, where the test is blind, and make the matrix look perfect), each tested on both
+  pins; accepted = Go passed on the Go pin and No-Go passed on the No-Go pin
+  (``gonogo.verdict``). Rows: in tolerance / out of tolerance; columns: accepted / rejected.
+  ``false_go_rate`` = out-of-tolerance hoses accepted, ``false_nogo_rate`` = in-tolerance
+  hoses rejected; ``false_go_undersized`` counts the undersized ones accepted.
+* ``unresolvable_band_fraction``: the share of the tolerance band the tactile test cannot
+  resolve, ``dead band / (upper - lower)`` (the dead band = ``min_detected_interference``):
+  with the Go pin guard-banded by it, a hose within the dead band under the upper limit lets
+  the No-Go pin (at the upper limit) in unfelt and is rejected; the static estimate of the
+  false No-Go rate of a uniform in-tolerance population is this fraction (the simulated
+  test feels interferences somewhat below the dead band, so the rejected hoses also sit
+  near the lower limit: ``in_tolerance_rejected_mm``).
 
 The pins (``common.pins_of``): No-Go at the upper limit, Go at the lower limit plus the tactile
 test's dead band (the smallest interference the indicator feels before s_t, from the contact
@@ -58,19 +67,20 @@ from .common import (
 
 
 def hose_batch(spec: Any) -> list[tuple[str, float]]:
-    """Seeded (class, inner diameter [m]) of the confusion batch (module docstring)."""
+    """Seeded (class, inner diameter [m]) of the confusion batch: in tolerance uniform over
+    [lower, upper], undersized over [lower - out_band, lower), oversized over
+    (upper, upper + out_band] (module docstring)."""
     rng = np.random.default_rng(spec.seed + 7)
-    nom, tol, sd = spec.nominal_id_mm, spec.tolerance_mm, spec.id_std_mm
+    nom, tol, band = spec.nominal_id_mm, spec.tolerance_mm, spec.out_band_mm
     out = []
     for _ in range(spec.batch):
         u = rng.uniform()
         if u < spec.undersize_share:
-            out.append(("undersize", rng.uniform(nom - tol - 0.1, nom - tol) * 1e-3))
+            out.append(("undersize", (nom - tol - band * (1.0 - rng.uniform())) * 1e-3))
         elif u < spec.undersize_share + spec.oversize_share:
-            out.append(("oversize", (nom + tol + rng.uniform(1e-4, 0.1)) * 1e-3))
+            out.append(("oversize", (nom + tol + band * (1.0 - rng.uniform())) * 1e-3))
         else:
-            d = float(np.clip(rng.normal(nom, sd), nom - tol, nom + tol))
-            out.append(("nominal", d * 1e-3))
+            out.append(("nominal", rng.uniform(nom - tol, nom + tol) * 1e-3))
     return out
 
 
@@ -174,6 +184,12 @@ def go_nogo_metrics(data: dict[str, np.ndarray], tests: list[dict[str, Any]], sp
     out["go_pin_mm"] = info["go_pin"] * 1e3
     out["nogo_pin_mm"] = info["nogo_pin"] * 1e3
     out["dead_band_interference_mm"] = info["dead_band"] * 1e3
+    out["unresolvable_band_fraction"] = min(1.0, info["dead_band"] / (hi - lo))
+    # where the false No-Go fall in the band (the static dead band is a bound, the dynamic
+    # test feels somewhat smaller interferences: compare with the per-hose rows)
+    out["in_tolerance_rejected_mm"] = sorted(
+        p["inner_diameter_mm"] for p, ok, a in zip(per, truth, acc, strict=True)
+        if ok and not a)
     out["per_hose"] = per
     return out
 

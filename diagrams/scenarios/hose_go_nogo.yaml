@@ -5,7 +5,13 @@
 # confusion matrix. The axial force comes from the pin's interference fit (Lame hoop stiffness
 # of the hose wall x friction, ura/systems/hose/fit.py), the indicator from the pads' shear and
 # the taxel model. The Go pin is guard-banded by the tactile test's dead band (no undersized
-# hose accepted; in-tolerance hoses near the limits may be rejected). ~30 s on one core.
+# hose accepted; in-tolerance hoses near the limits are rejected). In-tolerance hoses are
+# drawn uniformly over the whole +-0.05 mm band (out-of-tolerance ones uniformly within
+# out_band_mm = 0.1 mm beyond it): measured (seed 0) confusion [[6, 6], [0, 18]],
+# false_go_rate 0, false_nogo_rate 0.50, dead band 0.0457 mm -> unresolvable_band_fraction
+# 0.46; the rejected in-tolerance hoses sit at both edges (1.554-1.570 and 1.629-1.649 mm).
+# (The former N(1.6, 0.008 mm) draw never reached the edges: [[12, 0], [0, 18]].)
+# ~30 s on one core.
 name: hose_go_nogo
 description: Go/No-Go tests of the hose inner diameter, Fig. 1.22 and a confusion batch
 duration: 3.0
