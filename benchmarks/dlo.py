@@ -1,11 +1,14 @@
 """``ura bench dlo``: stability-aware domain randomisation and the deposition env's speed.
 
 * Domain randomisation (:func:`ura.systems.dlo.randomization.evaluate`): ``dr_samples``
-  cables (E, n, A, k_d from the stated ranges), each simulated over a short horizon with the
-  thesis's fixed explicit step (5 us) and with URA's rule (0.5 x the computed bound, or
-  implicit Euler). The cable is the one on which Table 3.1's pattern appears (the length
-  inside :func:`~ura.systems.dlo.table.pattern_length_range`, ~2 cm): on the physical 0.9 m
-  cable every sample's bound is >= 10x the thesis's step (``dr_physical_cable`` reports it).
+  cables (E, n, A, k_d from the stated ranges), each simulated with the thesis's fixed explicit
+  step (5 us) and with URA's rule (0.5 x the computed bound, or implicit Euler), each run at
+  least max(0.1 s, 200 of its steps) (implicit Euler at 1 ms: 0.2 s). The top-level ``dr_*``
+  keys are the PHYSICAL 0.9 m cable (Table 1.3 ``cable_r2``): there every sample's bound is
+  >= 10x the thesis's step, so ``dr_unstable_fraction_thesis_step`` is expected 0. The ~2 cm
+  cable whose length is FITTED to Table 3.1's five outcomes
+  (:func:`~ura.systems.dlo.table.fitted_length`), where the thesis's step fails for part of
+  the samples, is under ``dr_fitted_length_cable`` (the same keys, and the note).
 * ``env_steps_per_s``: random-policy steps of :class:`ura.diagrams.dlo.env.DloDepositionEnv`
   (each step 50 ms of simulated time: the Panda station at 1 ms, the TP controller at 1 kHz,
   the cable), wall clock after the build and the first reset.
@@ -13,7 +16,8 @@
 Ratios: ``dt_ratio_rule_to_thesis_median`` (the rule's median explicit step / 5 us) and
 ``env_real_time_ratio`` (simulated / wall seconds of the env).
 
-Quick mode: 200 samples over 5 ms, 10 env steps; full: 400 samples over 20 ms, 60 env steps.
+Quick mode (budget <= 30 s): 100 physical + 40 fitted-length samples, 10 env steps; full: 400 +
+400 samples, 60 env steps.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import numpy as np
 
 from ura.systems.dlo.model import CableParams
 from ura.systems.dlo.randomization import RANGES, evaluate
-from ura.systems.dlo.table import pattern_length_range
+from ura.systems.dlo.table import FITTED_LENGTH_NOTE, fitted_length
 
 
 def _env_rate(steps: int, seed: int = 0) -> dict[str, Any]:
@@ -53,20 +57,18 @@ def _env_rate(steps: int, seed: int = 0) -> dict[str, Any]:
 
 def run(quick: bool = False) -> dict[str, Any]:
     base = CableParams()
-    lo, hi = pattern_length_range(base)
-    samples, horizon = (200, 0.005) if quick else (400, 0.02)
+    phys_n, fit_n = (100, 40) if quick else (400, 400)
     t0 = time.perf_counter()
-    out: dict[str, Any] = evaluate(base.with_(length=float(np.sqrt(lo * hi))), samples,
-                                   horizon=horizon)
+    out: dict[str, Any] = evaluate(base, phys_n)
     out["dr_wall_s"] = time.perf_counter() - t0
     if out["dr_rule_dt_s_median"]:  # the rule's explicit step over the thesis's fixed one
         out["dt_ratio_rule_to_thesis_median"] = out["dr_rule_dt_s_median"] / out[
             "dr_thesis_step_s"]
     out["dr_ranges"] = {k: list(v) for k, v in RANGES.items()}
-    if not quick:
-        phys = evaluate(base, samples, horizon=horizon)
-        out["dr_physical_cable"] = {k: phys[k] for k in (
-            "dr_unstable_fraction_thesis_step", "dr_unstable_fraction_rule",
-            "dr_bound_s_min_median_max")}
+    t0 = time.perf_counter()
+    fitted = evaluate(base.with_(length=fitted_length(base)), fit_n)
+    fitted["dr_wall_s"] = time.perf_counter() - t0
+    fitted["note"] = "cable length " + FITTED_LENGTH_NOTE
+    out["dr_fitted_length_cable"] = fitted
     out.update(_env_rate(10 if quick else 60))
     return out

@@ -104,12 +104,22 @@ def test_rule_bounds_every_sample_and_samples_stay_in_range() -> None:
         assert c.integrator == "implicit" or c.dt <= 0.5 * c.bound * (1 + 1e-9)
 
 
+def test_randomisation_on_the_physical_cable_is_stable_with_both_steps() -> None:
+    """The physical 0.9 m cable (the bench's headline): every sample's bound is >= 10x the
+    thesis's 5 us step, so 20 samples over 0.05 s are stable with it and with the rule."""
+    r = evaluate(BASE, samples=20, horizon=0.05)
+    assert r["dr_bound_s_min_median_max"][0] > 10 * r["dr_thesis_step_s"]
+    assert r["dr_unstable_fraction_thesis_step"] == 0  # a count: exact
+    assert r["dr_unstable_fraction_rule"] == 0
+
+
 def test_randomisation_rule_gives_no_unstable_sample() -> None:
-    """On the pattern-length cable (where the thesis's 5 us step fails for part of the
-    samples) the thesis's step is unstable for a good share of 40 samples, URA's rule for
-    none, and the bound predicts the simulated outcome."""
-    lo, hi = pattern_length_range(BASE)
-    r = evaluate(BASE.with_(length=float(np.sqrt(lo * hi))), samples=40, horizon=0.005)
+    """On the FITTED-length cable (where the thesis's 5 us step fails for part of the
+    samples) the thesis's step is unstable for a good share of 30 samples, URA's rule for
+    none, and the bound predicts the simulated outcome; each run >= max(0.02 s, 200 steps)
+    (implicit Euler at 1 ms: 0.2 s)."""
+    r = evaluate(BASE.with_(length=fitted_length(BASE)), samples=30, horizon=0.02)
+    assert r["dr_implicit_horizon_s"] >= 0.2
     assert r["dr_unstable_fraction_thesis_step"] > 0.2
     assert r["dr_unstable_fraction_rule"] == 0  # a count: exact
     assert abs(r["dr_unstable_fraction_thesis_step"]

@@ -12,9 +12,10 @@ URA's rule (:func:`choose_step`): compute the sample's explicit step bound
 (:func:`~.stability.explicit_step_bound`), take ``dt = safety x bound`` (capped at
 ``dt_max``), or switch to the implicit Euler integrator where that step would be below
 ``dt_min`` (more than 1e6 explicit steps per simulated second). :func:`evaluate` simulates
-every sample (a short horizon, a small random initial velocity that excites every mode) with
-the thesis's fixed step and with the rule's choice and counts the unstable ones, serially or
-as Ray tasks (the capability maps' engine; same results).
+every sample (a small random initial velocity that excites every mode) with the thesis's fixed
+step and with the rule's choice and counts the unstable ones, serially or as Ray tasks (the
+capability maps' engine; same results). Each run lasts ``max(horizon, min_steps x its dt)``
+(default 0.1 s and 200 steps: an implicit-Euler run at 1 ms lasts 0.2 s).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from .model import CableParams
 from .stability import explicit_step_bound, simulate_explicit
 from .table import implicit_run, initial_state
 
-__all__ = ["RANGES", "Choice", "sample_params", "choose_step", "evaluate"]
+__all__ = ["RANGES", "Choice", "sample_params", "choose_step", "evaluate", "run_horizon"]
 
 RANGES: dict[str, tuple[float, float]] = {
     "youngs_modulus": (10e6, 2e9),  # [Pa], log-uniform
@@ -72,8 +73,14 @@ def choose_step(p: CableParams, safety: float = 0.5, dt_max: float = 1e-3,
     return Choice("explicit", dt, bound)
 
 
+def run_horizon(horizon: float, dt: float, min_steps: int = 200) -> float:
+    """A DR run's length [s]: ``horizon``, at least ``min_steps`` steps of ``dt`` [s]."""
+    return max(horizon, min_steps * dt)
+
+
 def _run(p: CableParams, integrator: str, dt: float, horizon: float, seed: int) -> bool:
-    """Stable over ``horizon`` [s] from the table's set-up plus a 1 mm/s random velocity."""
+    """Stable over :func:`run_horizon` from the table's set-up plus a 1 mm/s random velocity."""
+    horizon = run_horizon(horizon, dt)
     x0, _, idx = initial_state(p)
     if integrator == "implicit":
         return bool(implicit_run(p, horizon, dt)["stable"])
@@ -125,10 +132,11 @@ def _map(params: list[CableParams], args: tuple, workers: int | None,
 
 
 def evaluate(base: CableParams, samples: int = 200, seed: int = 0, thesis_dt: float = 5e-6,
-             horizon: float = 0.02, safety: float = 0.5, workers: int | None = None,
+             horizon: float = 0.1, safety: float = 0.5, workers: int | None = None,
              ray_address: str | None = None) -> dict[str, Any]:
     """Draw ``samples`` cables, simulate each with ``thesis_dt`` and with the rule; returns
-    the fractions unstable (simulated), predicted unstable (bound), and the rule's choices.
+    the fractions unstable (simulated), predicted unstable (bound), and the rule's choices;
+    each run lasts :func:`run_horizon` (``horizon`` [s], at least 200 of its steps).
     The samples are drawn serially from ``seed``; their simulations run serially, or as Ray
     tasks (``workers`` local CPUs or a cluster at ``ray_address``): the same results."""
     rng = np.random.default_rng(seed)
@@ -145,6 +153,8 @@ def evaluate(base: CableParams, samples: int = 200, seed: int = 0, thesis_dt: fl
         "dr_rule_implicit_fraction": sum(r[3] == "implicit" for r in res) / samples,
         "dr_thesis_step_s": thesis_dt,
         "dr_horizon_s": horizon,
+        "dr_min_steps_per_run": 200,
+        "dr_implicit_horizon_s": run_horizon(horizon, 1e-3),
         "dr_cable_length_m": base.length,
         "dr_bound_s_min_median_max": [float(np.min(bounds)), float(np.median(bounds)),
                                       float(np.max(bounds))],
