@@ -81,6 +81,43 @@ def test_energy_criterion_catches_forward_eulers_saturating_row_4() -> None:
     assert np.all(np.isfinite(blind.records))
 
 
+@pytest.mark.parametrize("rule", [True, False])
+def test_cable_resting_on_the_plate_settles_at_the_rules_step(rule: bool) -> None:
+    """A cable lying on the plate (the env's: 0.6 m, E = 10 MPa), sliding at 2 cm/s, under
+    Drake's semi-explicit Euler: at the rule's step (which includes the friction's damping
+    mu g / v_eps) friction stops it and every velocity decays to ~0; at the old rule's step
+    (the bound without the plate, 0.61 ms > 2 v_eps / (mu g) = 0.41 ms) the tangential velocity
+    flips sign every step (+-1.1 mm/s) and never stops."""
+    from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
+
+    from ura.systems.dlo.model import straight_cable
+    from ura.systems.dlo.system import CableSystem
+
+    p = CableParams(length=0.6, plate_z=0.0, youngs_modulus=10e6)
+    x0, _, idx = initial_state(p)
+    choice = choose_step(p, dt_min=1e-4)
+    assert choice.integrator == "explicit"
+    dt = choice.dt if rule else min(1e-3, 0.5 * explicit_step_bound(p, x0, idx))
+    assert (dt < 4.1e-4) is rule
+    z = p.plate_z + p.radius - p.mass * p.gravity / p.contact_stiffness  # resting penetration
+    x = straight_cable(p, [0.4, 0.0, z], [1.0, 0.0, 0.0])
+    cable = CableSystem(p, x)
+    sim = Simulator(cable)
+    ctx = sim.get_mutable_context()
+    v = np.zeros_like(x)
+    v[:, 0] = 0.02
+    cable.set_positions(ctx, x, v)
+    ResetIntegratorFromFlags(sim, "semi_explicit_euler", dt)
+    speeds = []
+    for k in range(20):  # the last 20 steps of 0.3 s (friction stops 2 cm/s in ~4 ms)
+        sim.AdvanceTo(0.3 + k * dt)
+        speeds.append(np.abs(cable.GetOutputPort("velocities").Eval(ctx)).max())
+    if rule:
+        assert max(speeds) < 1e-6, max(speeds)  # settled (measured ~6e-14 m/s)
+    else:
+        assert min(speeds) > 5e-4, speeds  # the one-step flip (measured 1.1 mm/s)
+
+
 @pytest.mark.parametrize("row", [THESIS_ROWS[0], THESIS_ROWS[3]])
 def test_implicit_euler_is_stable_and_dissipative(row) -> None:
     """Drake's implicit Euler (1 ms fixed) on the stiffest and the softest rows: stable, the

@@ -17,7 +17,11 @@ as on any body (tests/test_dlo_system.py).
 * reset(seed): a cable drawn by :func:`ura.systems.dlo.randomization.sample_params` (E, A, k_d
   from :data:`ENV_RANGES`, n fixed: the observation's size), integrated as the stability rule
   says (semi-explicit Euler at 0.5 x bound, or implicit Euler at 1 ms where that step is below
-  ``dt_min``), laid as an L from the end effector down to the plate and along it.
+  ``dt_min``), laid as an L from the end effector down to the plate and along it. The bound
+  includes the plate (every mass resting on it: contact spring and damper, and the regularised
+  friction's damping mu g / v_eps = 4905 1/s, which alone caps it at 0.41 ms): the rule's
+  steps are ~0.17 ms, where a resting mass settles (above ~0.41 ms its tangential velocity
+  flips sign every step, +-1 mm/s, without end).
 """
 
 from __future__ import annotations
@@ -76,7 +80,9 @@ class EnvConfig:
     target: tuple[tuple[float, float], tuple[float, float]] = ((0.55, -0.25), (0.55, 0.25))
     box_lo: tuple[float, float, float] = (0.25, -0.4, 0.08)
     box_hi: tuple[float, float, float] = (0.75, 0.45, 0.8)
-    dt_min: float = 2e-4  # explicit steps below this -> implicit Euler (cost)
+    # explicit steps below this -> implicit Euler (cost); the plate's friction holds the rule's
+    # explicit step to <= 0.5 x 0.41 ms, so this sits below that
+    dt_min: float = 1e-4
 
 
 class DloDepositionEnv(gym.Env):

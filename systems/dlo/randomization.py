@@ -9,7 +9,9 @@ Sampled per cable (:func:`sample_params`, seeded), ranges stated in :data:`RANGE
 * damping k_d: log-uniform 1e-4 - 1e-2 N s/m per mass.
 
 URA's rule (:func:`choose_step`): compute the sample's explicit step bound
-(:func:`~.stability.explicit_step_bound`), take ``dt = safety x bound`` (capped at
+(:func:`~.stability.explicit_step_bound`; for a cable with a plate, every mass also resting on
+it: contact spring, contact damper and the friction's mu g / v_eps damping, which alone caps
+the bound at 0.41 ms), take ``dt = safety x bound`` (capped at
 ``dt_max``), or switch to the implicit Euler integrator where that step would be below
 ``dt_min`` (more than 1e6 explicit steps per simulated second). :func:`evaluate` simulates
 every sample (a small random initial velocity that excites every mode) with the thesis's fixed
@@ -64,9 +66,10 @@ def sample_params(rng: np.random.Generator, base: CableParams,
 
 def choose_step(p: CableParams, safety: float = 0.5, dt_max: float = 1e-3,
                 dt_min: float = 1e-6, implicit_dt: float = 1e-3) -> Choice:
-    """URA's rule (module docstring) for cable ``p`` anchored at one end."""
+    """URA's rule (module docstring) for cable ``p`` anchored at one end (on its plate, if
+    ``p.plate_z`` is set)."""
     x0, _, idx = initial_state(p)
-    bound = explicit_step_bound(p, x0, idx)
+    bound = explicit_step_bound(p, x0, idx, plate_contact=p.plate_z is not None)
     dt = min(dt_max, safety * bound)
     if dt < dt_min:
         return Choice("implicit", implicit_dt, bound)

@@ -14,6 +14,13 @@ the initial configuration (exact gradient, central differences), or from a Gersh
 its default ("exact") bisects on the spectral radius of the linearised step matrix, which
 also accounts for the attachment dampers (a light anchored mass with c_a / m >> k_d / m).
 
+Plate (``plate_contact``: every mass resting on the plate, the worst case of a laid cable): the
+contact spring adds k_c / m to its z stiffness, the contact damper c_c / m to its z damping, and
+the regularised friction ``mu F_n v_t / sqrt(|v_t|^2 + v_eps^2)`` linearised at rest (F_n = m g)
+is a damper of rate ``mu g / v_eps`` (4905 1/s for mu = 0.5, v_eps = 1 mm/s) on x and y: alone it
+caps the semi-implicit step at ``2 v_eps / (mu g)`` (0.41 ms), above which a resting mass's
+tangential velocity flips sign every step without decaying.
+
 Instability criterion (:func:`simulate_explicit`): the state turns non-finite, a segment is
 stretched beyond twice its rest length, or the mechanical energy (kinetic + elastic +
 gravity) rises above its initial value by more than ``energy_tol`` x (M g L) (without input,
@@ -37,10 +44,17 @@ import numpy as np
 
 from ura.systems.common.numba_jit import jit
 
-from .model import CableParams, elastic_energy, elastic_gradient, forces_into, params_arrays
+from .model import (
+    FRICTION_V_EPS,
+    CableParams,
+    elastic_energy,
+    elastic_gradient,
+    forces_into,
+    params_arrays,
+)
 
 __all__ = ["ExplicitRun", "explicit_step_bound", "stiffness_eigenvalue", "simulate_explicit",
-           "gershgorin_eigenvalue", "step_growth_rate", "SCHEMES"]
+           "gershgorin_eigenvalue", "step_growth_rate", "friction_damping_rate", "SCHEMES"]
 
 SCHEMES = ("semi_implicit", "forward")  # Euler variants of simulate_explicit
 
@@ -70,21 +84,36 @@ def stiffness_eigenvalue(p: CableParams, x0: np.ndarray, anchor_idx: np.ndarray 
     return float(np.linalg.eigvalsh(H)[-1]) / p.mass
 
 
-def gershgorin_eigenvalue(p: CableParams, anchored: bool = True) -> float:
+def gershgorin_eigenvalue(p: CableParams, anchored: bool = True,
+                          plate_contact: bool = False) -> float:
     """A closed-form upper bound of lambda_max [1/s^2]: Gershgorin's row sums of the straight
     cable's stiffness (axial: 4 k_s; bending: the 1-4-6-4-1 stencil of k_b / l0^2, sum 16;
-    plus the attachment spring) over m."""
+    plus the attachment spring, plus the plate's contact spring) over m."""
     lam = 4.0 * p.k_s + 16.0 * p.k_b / p.segment_length**2
     if anchored:
         lam += p.attachment_stiffness
+    if plate_contact:
+        lam += p.contact_stiffness
     return lam / p.mass
 
 
-def _damping_rates(p: CableParams, anchor_idx: np.ndarray | None) -> np.ndarray:
-    """Per-coordinate damping rate (3n,) [1/s]: k_d / m, plus c_a / m at anchored masses."""
+def friction_damping_rate(p: CableParams) -> float:
+    """mu g / v_eps [1/s]: the regularised Coulomb friction of a mass resting on the plate
+    (F_n = m g), linearised at v_t = 0, as a damping rate (model.FRICTION_V_EPS)."""
+    return p.friction * p.gravity / FRICTION_V_EPS
+
+
+def _damping_rates(p: CableParams, anchor_idx: np.ndarray | None,
+                   plate_contact: bool = False) -> np.ndarray:
+    """Per-coordinate damping rate (3n,) [1/s]: k_d / m, plus c_a / m at anchored masses,
+    plus (``plate_contact``) friction on x, y and contact damping on z at every mass."""
     g = np.full(3 * p.n, p.damping / p.mass)
     for i in ([] if anchor_idx is None else np.asarray(anchor_idx) % p.n):
         g[3 * i: 3 * i + 3] += p.attachment_damping / p.mass
+    if plate_contact:
+        g[0::3] += friction_damping_rate(p)
+        g[1::3] += friction_damping_rate(p)
+        g[2::3] += p.contact_damping / p.mass
     return g
 
 
@@ -117,23 +146,31 @@ def step_growth_rate(p: CableParams, x0: np.ndarray, anchor_idx: np.ndarray | No
 
 
 def explicit_step_bound(p: CableParams, x0: np.ndarray | None = None,
-                        anchor_idx: np.ndarray | None = None, method: str = "exact") -> float:
+                        anchor_idx: np.ndarray | None = None, method: str = "exact",
+                        plate_contact: bool = False) -> float:
     """Largest stable step [s] of the semi-implicit Euler scheme, linearised at ``x0`` (default
     a straight horizontal cable). ``method``: "exact" (bisection on the spectral radius of the
     step matrix with the Hessian K and the damping of every mass, anchors' dampers included),
     "modal" (module docstring's formula with lambda_max and gamma = k_d / m), "gershgorin"
-    (the formula with Gershgorin's lambda and the largest damping rate: conservative)."""
+    (the formula with Gershgorin's lambda and the largest damping rate: conservative).
+    ``plate_contact``: every mass also rests on the plate (module docstring: contact spring
+    and damper, friction as a damper of rate mu g / v_eps); needs ``p.plate_z``."""
+    if plate_contact and p.plate_z is None:
+        raise ValueError("plate_contact needs a cable with a plate (CableParams.plate_z)")
     if x0 is None:
         x0 = np.zeros((p.n, 3))
         x0[:, 0] = np.arange(p.n) * p.segment_length
-    rates = _damping_rates(p, anchor_idx)
+    rates = _damping_rates(p, anchor_idx, plate_contact)
     if method == "gershgorin":
         anchored = anchor_idx is not None and len(anchor_idx) > 0
-        lam, gamma = gershgorin_eigenvalue(p, anchored=anchored), float(rates.max())
+        lam = gershgorin_eigenvalue(p, anchored=anchored, plate_contact=plate_contact)
+        gamma = float(rates.max())
         return (math.sqrt(gamma**2 + 4.0 * lam) - gamma) / lam
     pa = params_arrays(p)
     idx = np.zeros(0, np.int64) if anchor_idx is None else np.asarray(anchor_idx, np.int64)
     A = _hessian(np.asarray(x0, float), pa, idx, np.asarray(x0, float)[idx]) / p.mass
+    if plate_contact:  # the contact spring on every z (x0 need not touch the plate)
+        A[2::3, 2::3] += np.eye(p.n) * p.contact_stiffness / p.mass
     lam = float(np.linalg.eigvalsh(A)[-1])
     gamma = p.damping / p.mass
     modal = (math.sqrt(gamma**2 + 4.0 * lam) - gamma) / lam
