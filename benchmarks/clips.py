@@ -11,6 +11,8 @@ state the diameter). ``difference``: ours
 minus the thesis's; ``thesis_stderr``: the binomial standard error of the thesis's 40-trial
 rates, to judge a difference. ``ratios``: our mean force / the thesis's, per angle.
 ``force_vs_depth``: one clip's nominal force-depth curve (2 mm cable, centred).
+``assumptions.cable_diameter``: the diameter does not enter below the fingertips' 5 mm
+envelope (stated, not hidden).
 
 Quick mode: 400 trials per row instead of 4000 (same seed), stated in the JSON.
 """
@@ -90,7 +92,14 @@ def run(quick: bool = False, seed: int = 0) -> dict[str, Any]:
             ClipGeometry()), "placement_error": dc.asdict(PlacementError()),
             "note": "one parameter set for all angles (only angle_deg changes); the tab "
                     "dimensions are assumptions (the thesis states none); nothing is fitted "
-                    "to Tables 1.4-1.5"},
+                    "to Tables 1.4-1.5",
+            "force_model": "virtual work: F = dU/ds per tab = k s cos^2(theta) "
+                           "(1 + mu tan(theta)), tips opening s sin(theta) cos(theta), peak "
+                           "2 k Delta (cot(theta) + mu) per clip (clips module docstring)",
+            "cable_diameter": "does not enter for 2-4 mm cables: the envelope the tabs must "
+                              "pass is max(d, finger_envelope) = the 5 mm closed fingertips "
+                              "(the 2 and 4 mm rows are identical by construction; Table "
+                              "1.4's 2 vs 4 mm forces differ by <= 6 %)"},
     }
 
 

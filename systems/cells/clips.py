@@ -7,17 +7,25 @@ inwards and down at the angle theta to the clip base (the design variable of Sec
 gripper's fingertips push the cable down into the clip; the envelope of fingertips and cable
 (width w) must open the tab tips, gap g at rest, by Delta = (w - g) / 2 each.
 
-Force (Bayer snap-fit relations, with the tab itself as the ramp):
+Force, from virtual work (the contact assumed: the envelope's edge on the tab's face near its
+tip, the tab deflecting normal to itself as a cantilever):
 
-- tab tip stiffness normal to the tab ``k = 3 E I / L^3``, ``I = b t^3 / 12``; a horizontal
-  tip force W moves the tip by ``W sin^2(theta) / k`` horizontally, so ``k_x = k / sin^2``;
-- the tab meets the insertion direction at the lead angle ``alpha = 90 deg - theta``; the
-  push that opens a tab by o against the friction mu is
-  ``P = k_x o (mu + tan alpha) / (1 - mu tan alpha)``;
-- while the envelope descends by s the tips open by ``s tan(alpha)``, until Delta (the
-  envelope's widest line at the tips): the force rises linearly to the peak
-  ``F = 2 k_x Delta (mu + tan alpha) / (1 - mu tan alpha)``, then snaps to zero; at the
-  seat (the limit tab, ``seat_depth`` below the snap) the envelope bottoms out.
+- tab tip stiffness normal to the tab ``k = 3 E I / L^3``, ``I = b t^3 / 12``; strain energy
+  ``U = k w^2 / 2`` for a normal tip deflection w; a horizontal tip force W moves the tip by
+  ``W sin^2(theta) / k`` horizontally, so ``k_x = k / sin^2(theta)`` (the tabs' lateral
+  stiffness, used for the centring below);
+- kinematics: the face (at theta to the base) keeps touching the edge descending by s, so
+  it moves along its normal by ``w = s cos(theta)``; the tip opens horizontally by
+  ``w sin(theta) = s sin(theta) cos(theta)`` (not ``s tan(90 deg - theta)``, which is a
+  wedge sliding horizontally, not a tab bending about its root);
+- frictionless push per tab ``dU/ds = k w cos(theta) = k s cos^2(theta)``; with the friction
+  mu of the edge sliding down the face the normal load N = k w needs the push
+  ``N (cos(theta) + mu sin(theta))``: ``F(s) = k s cos^2(theta) (1 + mu tan(theta))`` per tab
+  (``integral F ds = U (1 + mu tan(theta))``: the strain energy plus the friction work);
+- the snap comes when the tips have opened by Delta (the envelope's widest line at the
+  tips): ``w* = Delta / sin(theta)``, ``s* = Delta / (sin(theta) cos(theta))``, the peak of
+  the two tabs ``F = 2 k Delta (cot(theta) + mu)``, then zero; at the seat (the limit tab,
+  ``seat_depth`` below the snap) the envelope bottoms out.
 
 Retention (what a pull-up of the still-gripped cable after the snap reads): a seated cable
 lifted back against the tips' underside (face at beta = ``retention_angle_deg`` to the pull)
@@ -26,7 +34,7 @@ opens them again; the resistance rises to the hold ``2 k_x Delta (mu + tan beta)
 nothing.
 
 An off-centre envelope (offset e) opens the near tab by Delta + e and the far one by
-Delta - e: the peak force is the same, the near tab's root strain
+Delta - e: the peak force is the same (linear in the openings), the near tab's root strain
 ``eps = 3 t delta / (2 L^2)``, ``delta = (Delta + |e|) / sin(theta)``, is higher.
 
 Outcome of one insertion (a cable end into each of the two clips 55 mm apart), from the
@@ -110,8 +118,9 @@ class PlacementError:
 
 
 def lead_factor(angle_deg: float, friction: float) -> float:
-    """(mu + tan alpha) / (1 - mu tan alpha), alpha = 90 deg - theta (Bayer's push/deflection
-    force ratio); inf when the ramp self-locks."""
+    """(mu + tan alpha) / (1 - mu tan alpha), alpha = 90 deg - ``angle_deg``: Bayer's
+    push/deflection force ratio of a ramp at alpha to the push (used for the retention's
+    underside face); inf when the ramp self-locks."""
     tan_a = math.tan(math.radians(90.0 - angle_deg))
     den = 1.0 - friction * tan_a
     return math.inf if den <= 0 else (friction + tan_a) / den
@@ -140,41 +149,58 @@ def insertion_force(depth: np.ndarray, geom: ClipGeometry, cable_diameter: float
                     offset: float = 0.0) -> np.ndarray:
     """Push force [N] vs insertion depth s [m] (from first contact), shape of ``depth``.
 
-    Rises as the tips open, snaps to zero at s* = Delta / tan(alpha), bottoms out on the
-    limit tab at s* + seat_depth. ``offset``: the envelope's lateral offset [m].
+    Both tabs: ``k (w_near + w_far) (cos(theta) + mu sin(theta))`` with the normal
+    deflections w = (horizontal opening) / sin(theta), the openings ``s sin cos +- e``
+    clipped to [0, Delta +- e]; zero past the snap s* = Delta / (sin cos), the limit tab
+    from s* + seat_depth. ``offset``: the envelope's lateral offset e [m].
     """
     material = material or AbsMaterial()
     error = error or PlacementError()
     s = np.asarray(depth, dtype=float)
-    _, kx = tab_stiffness(geom, material.youngs_modulus)
+    k, _ = tab_stiffness(geom, material.youngs_modulus)
     big = opening(geom, cable_diameter, error.finger_envelope)
-    tan_a = math.tan(math.radians(90.0 - geom.angle_deg))
-    snap = big / tan_a
+    th = math.radians(geom.angle_deg)
+    rate = math.sin(th) * math.cos(th)  # horizontal opening per metre of insertion
+    snap = big / rate
     e = min(abs(offset), big)
-    near = np.clip(s * tan_a + e, 0.0, big + e)
-    far = np.clip(s * tan_a - e, 0.0, big - e)
-    force = kx * (near + far) * lead_factor(geom.angle_deg, material.friction)
+    near = np.clip(s * rate + e, 0.0, big + e)
+    far = np.clip(s * rate - e, 0.0, big - e)
+    per_normal = math.cos(th) + material.friction * math.sin(th)  # push / normal load
+    force = k * (near + far) / math.sin(th) * per_normal
     force = np.where(s < snap, force, 0.0)
     bottom = snap + geom.seat_depth
     return np.where(s >= bottom, geom.seat_stiffness * (s - bottom), force)
 
 
+def strain_energy(geom: ClipGeometry, cable_diameter: float, youngs: float | None = None,
+                  error: PlacementError | None = None) -> float:
+    """U [J] of the two tabs of one clip at the snap (centred): ``2 k w*^2 / 2``,
+    ``w* = Delta / sin(theta)``."""
+    error = error or PlacementError()
+    k, _ = tab_stiffness(geom, AbsMaterial().youngs_modulus if youngs is None else youngs)
+    w = opening(geom, cable_diameter, error.finger_envelope) / math.sin(
+        math.radians(geom.angle_deg))
+    return k * w * w
+
+
 def peak_force(geom: ClipGeometry, cable_diameter: float, material: AbsMaterial | None = None,
                error: PlacementError | None = None) -> float:
-    """The insertion force (the peak before the snap) [N]."""
+    """The insertion force (the peak before the snap) [N]: ``2 k Delta (cot(theta) + mu)``."""
     material = material or AbsMaterial()
     error = error or PlacementError()
-    _, kx = tab_stiffness(geom, material.youngs_modulus)
+    k, _ = tab_stiffness(geom, material.youngs_modulus)
     big = opening(geom, cable_diameter, error.finger_envelope)
-    return 2.0 * kx * big * lead_factor(geom.angle_deg, material.friction)
+    th = math.radians(geom.angle_deg)
+    return 2.0 * k * big * (1.0 / math.tan(th) + material.friction)
 
 
 def snap_depth(geom: ClipGeometry, cable_diameter: float,
                error: PlacementError | None = None) -> float:
-    """Depth of the snap (peak force) from first contact [m]."""
+    """Depth of the snap (peak force) from first contact [m]: Delta / (sin cos)."""
     error = error or PlacementError()
     big = opening(geom, cable_diameter, error.finger_envelope)
-    return big / math.tan(math.radians(90.0 - geom.angle_deg))
+    th = math.radians(geom.angle_deg)
+    return big / (math.sin(th) * math.cos(th))
 
 
 def force_limit(geom: ClipGeometry, cable_diameter: float,
@@ -266,14 +292,11 @@ def simulate_insertions(geom: ClipGeometry, cable_diameter: float, n: int, seed:
     mu = _scatter(rng, material.friction, material.friction_cov, (n, 2))
     yield_strain = _scatter(rng, material.yield_strain, material.yield_cov, (n, 2, 2))
     big = opening(geom, cable_diameter, error.finger_envelope)
-    # k_x and the lead factor scale with E and depend on mu: vectorised forms of
-    # tab_stiffness / lead_factor / peak_force
-    _, kx_unit = tab_stiffness(geom, 1.0)
+    # k, k_x scale with E: vectorised forms of tab_stiffness / peak_force
+    k_unit, kx_unit = tab_stiffness(geom, 1.0)
     kx = kx_unit * youngs  # (n, 2) [N/m]
-    tan_a = math.tan(math.radians(90.0 - geom.angle_deg))
-    den = 1.0 - mu * tan_a
-    lead = np.where(den > 0, (mu + tan_a) / np.where(den > 0, den, 1.0), np.inf)
-    forces = 2.0 * kx * big * lead
+    cot = 1.0 / math.tan(math.radians(geom.angle_deg))
+    forces = 2.0 * k_unit * youngs * big * (cot + mu)  # peak_force, vectorised
     residual = e * error.lateral_stiffness / (error.lateral_stiffness + 2.0 * kx)
     missed = np.any(np.abs(e) > geom.guide_capture, axis=1)
     # (n, clip, tab): the near tab opens by Delta + |y|, the far one by Delta - |y|
@@ -317,5 +340,5 @@ def clip_table(n: int = 4000, seed: int = 0, material: AbsMaterial | None = None
 __all__ = ["CLIP_ANGLES_DEG", "THESIS_FORCE_N", "THESIS_OUTCOMES", "THESIS_TESTS",
            "AbsMaterial", "ClipGeometry", "InsertionTrials", "PlacementError", "clip_table",
            "force_limit", "insertion_force", "lead_factor", "opening", "peak_force",
-           "pull_force", "pull_out_lift", "retention_force", "simulate_insertions",
-           "snap_depth", "tab_stiffness", "tab_strain"]
+           "pull_force", "pull_out_lift", "retention_force",
+           "simulate_insertions", "snap_depth", "strain_energy", "tab_stiffness", "tab_strain"]
