@@ -124,6 +124,35 @@ def test_grasp_point_centres_the_wire_subset(example) -> None:
     assert w_sub < w_all
 
 
+def test_split_branch_grasp_is_the_subset_centre_not_offset(plans, example) -> None:
+    """The parallel-insertion offset (+-3 mm) shifts the route only: the fingers close on the
+    centre of the grasped subset (grasp_point), else wire 5 of B11 lies outside the opening."""
+    from ura.systems.cells.harness_plan import MOVE_TIME
+
+    split = [p for p in plans if p.op.op == "route" and p.op.wires is not None]
+    assert len(split) == 2 and {p.op.offset for p in split} == {-0.003, 0.003}
+    b11 = example.branches["B11"]
+    for plan in split:
+        first_clip = example.bench.matrix() @ example.clips[plan.op.through[0]].matrix()
+        centre, opening = grasp_point(example, b11, plan.op.wires, first_clip[:3, 3], "t")
+        # the TCP where the descent onto the wires ends (the route starts there)
+        p_grasp = plan.trajectory.evaluate(np.array([plan.t0 + MOVE_TIME])).p[0]
+        assert np.linalg.norm(p_grasp - centre) < 1e-9  # same point up to round-off
+        np.testing.assert_allclose(plan.info["grasp_point"], centre, atol=1e-12)
+        # every wire of the subset within the opening: |lateral - centre| + d/2 <= opening/2
+        holder = example.bench.matrix() @ example.holders[b11.connector].frame.matrix()
+        up = example.bench.rotation()[:, 2]
+        d = first_clip[:3, 3] - holder[:3, 3]
+        d -= (d @ up) * up
+        side = np.cross(up, d / np.linalg.norm(d))
+        row_centre = holder[:3, 3] + up * example.holders[b11.connector].exit_height
+        first, last = plan.op.wires
+        for w in range(first, last + 1):
+            lateral = (w - 0.5 * (b11.pins - 1)) * b11.pitch
+            off = abs((p_grasp - row_centre) @ side - lateral)
+            assert off + b11.wire_diameter / 2 <= opening / 2 + 1e-12, (w, off)
+
+
 def test_taping_frame_is_clip_offset_then_rotated(example) -> None:
     op = next(o for o in example.sequence if o.op == "tape")
     T = taping_frame(example, op)

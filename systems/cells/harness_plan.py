@@ -20,8 +20,9 @@ approach), x along the motion on the bench (the wire's direction while routing).
   turn by at most ``CLIP_TURN_DEG`` at a clip, and the clip's x axis must follow the route within
   ``CLIP_AXIS_DEG``), circular fillets at vias (radius ``ROUTE_RADIUS``, shrunk to fit the
   neighbouring segments, never below the wire's minimum bend radius ``BEND_FACTOR`` x diameter),
-  the whole path shifted sideways by ``offset`` for parallel insertion; the wire must be long
-  enough for the route.
+  the route's clip and via points shifted sideways by ``offset`` for parallel insertion (the
+  grasp point is not: it stays on the subset's centre); the wire must be long enough for the
+  route.
 * ``push`` (Sec. 1.2.5): a vertical line at the chosen side of the clip, from above to
   ``PUSH_DEPTH`` below the clip frame (beyond the retention tab).
 * ``tape`` (Sec. 1.2.5): the taping gun frame = clip frame x Trans(dx, 0, dz) x RotX(x_rot),
@@ -265,7 +266,9 @@ def _route(cfg: HarnessConfig, op: Operation, up: np.ndarray, t: float, where: s
     branch = cfg.branches[op.branch]
     pts, is_clip, axes = _route_points(cfg, op, up, where)
     grasp, opening = grasp_point(cfg, branch, op.wires, pts[0], where)
-    verts = _offset([grasp, *pts], up, op.offset)
+    # the parallel-insertion offset shifts the route through the clips and vias only; the
+    # grasp stays on the wire subset's centre (where its wires leave the connector)
+    verts = [grasp, *_offset([grasp, *pts], up, op.offset)[1:]]
     for a, b_ in zip(verts, verts[1:], strict=False):
         if np.linalg.norm(b_ - a) < 1e-4:
             raise HarnessPlanError(f"{where}: two consecutive route points coincide")
