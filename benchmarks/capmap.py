@@ -134,18 +134,23 @@ def _evaluate(spec, stride: int, **opts) -> dict[str, Any]:
     return out
 
 
-def _timed(fn, *args) -> float:
-    t0 = time.perf_counter()
-    fn(*args)
-    return time.perf_counter() - t0
+def _timed(fn, *args, repeats: int = 3) -> float:
+    """Median wall-clock seconds of ``repeats`` calls fn(*args) (short calls: less noise)."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn(*args)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
 
 
 def _numpy_baseline(spec, n_poses: int) -> dict[str, Any]:
     """numpy ur_ik_numpy vs numba ur_solve, both q + mask, on the same poses.
 
     The poses are all P poses of ceil(n_poses / P) sampled voxels. numpy runs with BLAS on
-    one thread (its element-wise ufuncs are single-threaded anyway); ``ur_solve`` runs once
-    on one numba thread (equal threads) and once on the process's numba threads.
+    one thread (its element-wise ufuncs are single-threaded anyway), timed once (~seconds);
+    ``ur_solve`` on one numba thread (equal threads) and on the process's numba threads,
+    each the median of 3 calls (tens of ms each).
     """
     import numba
 
