@@ -30,6 +30,9 @@ class WarehouseSpec:
     csv: str = ""
     # Cables of the list to handle, in CSV order; 0 -> all.
     max_cables: int = 0
+    # A list with rejected rows is refused (the plan follows the CSV rows); true: fill the
+    # valid ones, each at its CSV row position's slot, the rejected rows' slots left empty.
+    allow_rejected_rows: bool = False
     # warehouse_unload: the order the wiring cell wants the cables in (production indices,
     # 0-based); empty -> the LIFO order (the fill stack popped). Any order in which each
     # block's top cable comes before its bottom one can be served.

@@ -96,7 +96,9 @@ def test_malformed_rows_are_reported_and_the_rest_imported(tmp_path):
     result = load_eplan_csv(_write(tmp_path, bad))
     assert [c.wire_number for c in result.cables] == ["0422.01PE", "12L+"]
     assert [c.line for c in result.cables] == [3, 11]
-    assert [c.index for c in result.cables] == [0, 1]  # production order among the kept
+    # the CSV row position (rejected rows counted, the blank row not a row): a rejected row
+    # leaves a gap, it does not shift the production order of the rows after it
+    assert [c.index for c in result.cables] == [0, 7]
     got = [(e.line, e.column, e.column_name) for e in result.rejected]
     assert got == [(4, 8, "Sezione"), (5, 3, "ORIGINE Componente:pin"), (6, 12, "L filo (mm)"),
                    (7, 9, "Colore"), (8, 12, "L filo (mm)"), (9, 15, "")]
@@ -122,9 +124,30 @@ def test_wrong_files_raise_one_error_naming_file_and_what(tmp_path):
         load_eplan_csv(empty)
 
 
+def test_a_stray_quote_in_a_tab_file_stays_in_its_cell(tmp_path):
+    """Tab exports are read without quoting: a lone '"' opening a cell (a typo) neither
+    swallows the rows after it nor shifts their columns."""
+    rows = [ROWS[0], ROWS[1][:12] + ['"=-167'], ROWS[2], ROWS[0][:6] + ["X9"] + ROWS[0][7:]]
+    result = load_eplan_csv(_write(tmp_path, rows))
+    assert [c.wire_number for c in result.cables] == ["0422.01PE", "0300.01", "12L+", "X9"]
+    assert result.cables[1].route == ('"=-167',) and result.rejected == ()
+
+
+def test_a_thousands_dot_is_refused_with_its_line_and_column(tmp_path):
+    rows = [ROWS[0], ROWS[1][:11] + ["1.012"] + ROWS[1][12:], ROWS[2]]
+    result = load_eplan_csv(_write(tmp_path, rows))
+    assert [(e.line, e.column, e.column_name) for e in result.rejected] == [
+        (4, 12, "L filo (mm)")]
+    assert "ambiguous" in result.rejected[0].message
+    assert [c.index for c in result.cables] == [0, 2]
+
+
 def test_parse_number():
     assert parse_number("1,5") == pytest.approx(1.5, abs=1e-15)
     assert parse_number(" 2.25 ") == pytest.approx(2.25, abs=1e-15)
-    for text in ("", "1,5,0", "abc", "1e3", "1 000"):
+    # a decimal point that cannot be a thousands dot is fine
+    assert parse_number("0.012") == pytest.approx(0.012, abs=1e-15)
+    assert parse_number("1.0125") == pytest.approx(1.0125, abs=1e-15)
+    for text in ("", "1,5,0", "abc", "1e3", "1 000", "1.012", "999.500"):
         with pytest.raises(ValueError):
             parse_number(text)

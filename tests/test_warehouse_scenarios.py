@@ -128,10 +128,23 @@ def test_csv_key_with_malformed_rows_and_wrong_file(tmp_path: Path):
     path = tmp_path / "export.csv"
     path.write_text("\r\n".join(bad) + "\r\n", encoding="utf-8")
     scenario = load_scenario("warehouse_fill")
-    scenario = dc.replace(scenario, app=dc.replace(scenario.app, csv=str(path), max_cables=1))
-    m = build_application(scenario).metrics({"time": np.zeros(0)})
+    scenario = dc.replace(scenario, app=dc.replace(scenario.app, csv=str(path)))
+    # a list with a hole is refused: the plan would shift every cable after it
+    with pytest.raises(ScenarioError, match=r"app\.csv: 1 row\(s\) .*line 5, column 8 "
+                                            r"\(Sezione\).*allow_rejected_rows"):
+        build_application(scenario)
+    scenario = dc.replace(scenario, app=dc.replace(scenario.app, allow_rejected_rows=True))
+    app = build_application(scenario)
+    m = app.metrics({"time": np.zeros(0)})
     assert m["cables_imported"] == 5
     assert [(r["line"], r["column_name"]) for r in m["rows_rejected"]] == [(5, "Sezione")]
+    # the CSV rows 0, 1, 3, 4, 5 keep their slots (steps); row 2's slot (block 1, bottom)
+    # stays empty
+    assert m["csv_row_position"] == [0, 1, 3, 4, 5]
+    plan = app.extras["plan"]
+    assert [s.step for s in plan.slots] == [0, 1, 3, 4, 5]
+    assert [s.cable for s in plan.slots] == [0, 1, 2, 3, 4]
+    assert (plan.slots[2].column, plan.slots[2].level) == (1, 1)
     wrong = tmp_path / "parts.csv"
     wrong.write_text("code;qty\nA;1\n", encoding="utf-8")
     scenario = dc.replace(scenario, app=dc.replace(scenario.app, csv=str(wrong)))

@@ -32,6 +32,7 @@ produces the list reversed) so that the unload serves it.
 
 from __future__ import annotations
 
+import dataclasses as dc
 import math
 from pathlib import Path
 from typing import Any
@@ -96,18 +97,28 @@ def _wiring(spec: Any, n: int) -> tuple[list[int], str]:
     return list(range(n)), "csv"
 
 
-def _plan(spec: Any, n: int) -> FillPlan:
+def _plan(spec: Any, positions: list[int]) -> FillPlan:
+    """The fill plan of the handled cables; ``positions``: their CSV row positions
+    (:attr:`~ura.systems.cells.eplan.Cable.index`). The plan is made over the row positions
+    (a rejected row keeps its slot, left empty) and relabelled to the handled cables'
+    0-based order, which the world, the sequencer and the metrics use."""
+    n = len(positions)
     try:
         layout = WarehouseLayout(spec.rows, spec.columns, spec.block_pitch, spec.row_pitch,
                                  spec.level_pitch)
-        if spec.fill_order == "reverse_of_wiring":
+        if spec.fill_order == "reverse_of_wiring" and spec.wiring_order:
             wiring, _ = _wiring(spec, n)
             if sorted(wiring) != list(range(n)):
                 raise WarehouseError("wiring order must list every cable handled exactly once")
             return plan_for_wiring(wiring, layout)
-        return plan_fill(range(n), layout)
+        rows = range(positions[-1] + 1)
+        full = plan_for_wiring(rows, layout) if spec.fill_order == "reverse_of_wiring" else (
+            plan_fill(rows, layout))
     except WarehouseError as exc:
         raise ScenarioError(f"app: {exc}") from None
+    dense = {pos: k for k, pos in enumerate(positions)}
+    return FillPlan(layout, tuple(dc.replace(s, cable=dense[s.cable]) for s in full.slots
+                                  if s.cable in dense))
 
 
 def _unload_sequence(spec: Any, plan: FillPlan) -> tuple[list, str]:
@@ -175,10 +186,16 @@ def _build(scenario: Scenario, mode: str, meshcat: Meshcat | None, hardware: boo
            lcm: DrakeLcm | str | None) -> AppDiagram:
     spec = scenario.app
     imported, csv_path = _import(spec)
+    if imported.rejected and not spec.allow_rejected_rows:
+        raise ScenarioError(
+            f"app.csv: {len(imported.rejected)} row(s) of {csv_path} rejected (first: "
+            f"{imported.rejected[0]}); the warehouse plan follows the CSV rows, so it is not "
+            "filled from a list with holes unless app.allow_rejected_rows: true (their slots "
+            "are then left empty)")
     cables = imported.cables[: spec.max_cables or None]
     if not cables:
         raise ScenarioError(f"app.csv: no valid cable in {csv_path}")
-    plan = _plan(spec, len(cables))
+    plan = _plan(spec, [c.index for c in cables])
     diameters = [cable_diameter(c.section_mm2) for c in cables]
     builder = DiagramBuilder()
     station = builder.AddNamedSystem(
@@ -277,6 +294,8 @@ def warehouse_metrics(app: AppDiagram, data: Logs) -> dict[str, Any]:
         "rows_rejected": [{"line": e.line, "column": e.column, "column_name": e.column_name,
                            "message": e.message} for e in imported.rejected],
         "cables_handled": len(ex["cables"]),
+        # per handled cable (0-based, the metrics' cable ids): its CSV row position
+        "csv_row_position": [c.index for c in ex["cables"]],
         "fill_order": ex["spec"].fill_order,
         # can the plan's LIFO unload hand the cables out in the CSV (production) order?
         "csv_order_servable": can_serve(ex["plan"], list(range(len(ex["plan"].slots)))),

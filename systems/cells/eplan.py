@@ -24,7 +24,11 @@ first header row (ORIGINE / DESTINAZIONE).
 Each valid row becomes a frozen :class:`Cable` (SI: the length in metres; the cross-section
 stays in mm², the unit cables are specified in). A malformed row becomes a :class:`RowError`
 naming its line (1-based, as an editor shows it) and column, and the other rows are still
-imported (:class:`EplanImport.rejected`). A file that is not such an export (a header row or
+imported (:class:`EplanImport.rejected`); :attr:`Cable.index` is the row's position among the
+data rows, rejected ones counted, so a rejected row leaves a gap instead of shifting the
+production order of the rows after it. Tab-separated files are read without quoting
+(``csv.QUOTE_NONE``: a stray ``"`` stays in its cell); a number with a thousands dot
+(``1.012``) is rejected as ambiguous. A file that is not such an export (a header row or
 a column missing) raises one :class:`EplanFormatError` naming the file and what is missing.
 """
 
@@ -54,6 +58,8 @@ _REQUIRED = ("Componente:pin", "Numero filo", "Sezione", "Colore", "L filo (mm)"
 IEC_COLOURS = frozenset({"BK", "BN", "RD", "OG", "YE", "GN", "BU", "VT", "GY", "WH", "PK",
                          "GD", "TQ", "SR", "GNYE"})
 _NUMBER = re.compile(r"^[+-]?(\d+([.,]\d*)?|[.,]\d+)$")
+# "1.012": a thousands dot (1012) or a decimal point (1.012)? Refused, not guessed.
+_THOUSANDS_DOT = re.compile(r"^[+-]?[1-9]\d{0,2}\.\d{3}$")
 
 
 class EplanFormatError(ValueError):
@@ -78,7 +84,7 @@ class Terminal:
 class Cable:
     """One cable of the list, in production (= CSV) order."""
 
-    index: int  # production order, 0-based (the Komax output order)
+    index: int  # the CSV data row's position, 0-based, rejected rows counted (production order)
     line: int  # the file line it came from (1-based)
     origin: Terminal
     destination: Terminal
@@ -150,10 +156,14 @@ def sniff_delimiter(text: str) -> str:
 
 
 def parse_number(text: str) -> float:
-    """``"1,5"`` / ``"1.5"`` -> 1.5; ValueError for anything else (``"1,5,0"``, ``"abc"``)."""
+    """``"1,5"`` / ``"1.5"`` -> 1.5; ValueError for anything else (``"1,5,0"``, ``"abc"``)
+    and for an ambiguous thousands dot (``"1.012"``: 1012 or 1.012?)."""
     s = text.strip()
     if not _NUMBER.match(s):
         raise ValueError(f"'{text}' is not a number (decimal comma or point)")
+    if _THOUSANDS_DOT.match(s):
+        raise ValueError(f"'{text}' is ambiguous: a thousands dot ({s.replace('.', '')}) or a "
+                         "decimal point? Write it without the dot or with a decimal comma")
     return float(s.replace(",", "."))
 
 
@@ -234,7 +244,10 @@ def _cable(cells: list[str], cols: dict[str, int], index: int, line: int) -> Cab
 def parse_eplan_text(text: str, path: str = "<text>") -> EplanImport:
     """Parse an export already decoded to text (see :func:`load_eplan_csv`)."""
     delimiter = sniff_delimiter(text)
-    reader = csv.reader(io.StringIO(text, newline=""), delimiter=delimiter)
+    # tab exports need no quoting (no cell holds a tab): a stray quote is a character, it
+    # must not open a field that swallows the rest of the file
+    quoting = csv.QUOTE_NONE if delimiter == "\t" else csv.QUOTE_MINIMAL
+    reader = csv.reader(io.StringIO(text, newline=""), delimiter=delimiter, quoting=quoting)
     rows: list[tuple[int, list[str]]] = []
     last = 0
     for row in reader:
@@ -254,7 +267,7 @@ def parse_eplan_text(text: str, path: str = "<text>") -> EplanImport:
     width = max(cols.values()) + 1
     cables: list[Cable] = []
     rejected: list[RowError] = []
-    for line, row in content[2:]:
+    for position, (line, row) in enumerate(content[2:]):
         extra = [k for k in range(width, len(row)) if row[k]]
         if extra:
             rejected.append(RowError(line, extra[0] + 1, "", f"value '{row[extra[0]]}' beyond "
@@ -262,7 +275,7 @@ def parse_eplan_text(text: str, path: str = "<text>") -> EplanImport:
             continue
         cells = row + [""] * (width - len(row))
         try:
-            cables.append(_cable(cells, cols, len(cables), line))
+            cables.append(_cable(cells, cols, position, line))
         except _Bad as bad:
             rejected.append(bad.error)
     return EplanImport(path, delimiter, tuple(cables), tuple(rejected))
