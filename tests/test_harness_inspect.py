@@ -115,3 +115,61 @@ def test_compartment_geometry_is_consistent() -> None:
     # the planner's push goes 5 mm below the clip frame: inside the seat
     assert c.seat_low < -0.005 < c.seat_high < 0.0 < c.tab_clearance
     assert c.entry_width > c.width
+
+
+def _c4_split():
+    """The example's clip C4 (world frame) and its two planned passes: (lateral y [m], bundle
+    diameter [m]) of B11's wires 0-5 and 6-10 (offsets -3 / +3 mm)."""
+    from pathlib import Path
+
+    from ura.systems.cells.harness_config import load_harness_config
+    from ura.systems.cells.harness_plan import plan_harness
+    from ura.systems.cells.harness_world import passes_of
+
+    cfg = load_harness_config(Path(__file__).resolve().parents[1] / "models" / "cells"
+                              / "harness_example.yaml")
+    X = cfg.bench.matrix() @ cfg.clips["C4"].matrix()
+    slots = tuple((ps.lateral, ps.diameter) for ps in passes_of(cfg, plan_harness(cfg))
+                  if ps.clip == "C4")
+    return X, slots
+
+
+def _bundle(X, slot, where: str) -> np.ndarray:
+    y, d = slot
+    c = ClipCompartment()
+    z = {"seated": 0.5 * (c.seat_low + c.seat_high), "tab": d / 2 + 0.5 * c.tab_clearance,
+         "missed": -X[2, 3] + d / 2}[where]
+    if where == "missed":  # beside the clip, on the board
+        y = np.copysign(c.width / 2 + c.wall + d / 2, y)
+    return _wire_through(X, z, y_local=y)
+
+
+def _c4_probability(cases, order=(0, 1), seed: int = 0) -> float:
+    X, slots = _c4_split()
+    wires = [_bundle(X, slots[k], cases[k]) for k in order]
+    cloud = synthetic_cloud({"C4": X}, wires, [slots[k][1] for k in order], bench_z=0.0,
+                            bench_xy=((0.4, 0.6), (-0.2, 0.0)), noise_std=0.2e-3,
+                            rng=np.random.default_rng(seed))
+    return GeometricClipCheck(slots=slots).probability(crop_clip(cloud, X))
+
+
+def test_split_clip_expects_both_sub_branches() -> None:
+    """C4 holds two sub-branches side by side (+-3 mm): it passes only with both seated; one
+    missed fails it (its slot is empty), one left on the tab fails it in either pass order."""
+    X, slots = _c4_split()
+    assert len(slots) == 2
+    ys = sorted(y for y, _ in slots)
+    assert ys[0] == pytest.approx(-0.003, abs=1e-6) and ys[1] == pytest.approx(0.003, abs=1e-6)
+    assert _c4_probability(("seated", "seated")) > 0.9
+    for order in ((0, 1), (1, 0)):
+        assert _c4_probability(("seated", "missed"), order) < 0.1
+        assert _c4_probability(("missed", "seated"), order) < 0.1
+        assert _c4_probability(("seated", "tab"), order) < 0.5
+        assert _c4_probability(("tab", "seated"), order) < 0.5
+    # without the expected passes, a seated sub-branch beside a missed one would pass
+    cloud = synthetic_cloud({"C4": X}, [_bundle(X, slots[0], "seated"),
+                                        _bundle(X, slots[1], "missed")],
+                            [s[1] for s in slots], bench_z=0.0,
+                            bench_xy=((0.4, 0.6), (-0.2, 0.0)),
+                            rng=np.random.default_rng(0))
+    assert GeometricClipCheck().probability(crop_clip(cloud, X)) > 0.5

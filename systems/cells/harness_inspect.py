@@ -13,12 +13,17 @@ coordinates to [0, 1] before feeding them to the network." Here:
 * :class:`ClipClassifier`: the per-clip interface, ``probability(points_normalised) -> float``
   (probability that the wires are correctly inserted). The thesis's learned model (a shared
   PointNet++ encoder + a three-layer MLP head per clip) would plug in here; none ships.
-* :class:`GeometricClipCheck`, the default classifier: the expected wire points inside the
-  clip's compartment box (:class:`ClipCompartment`, dimensions assumed) and none above the
-  retention tab. Probability = coverage x n_in / (n_in + n_above), where coverage is the
-  fraction of the compartment's length (``bins`` slices along x) that holds wire points
-  (density-independent: the camera's resolution does not matter) and n_in / n_above count the
-  points in the compartment / in the entry above the tab.
+* :class:`GeometricClipCheck`, the default classifier: every pass the clip should hold seated
+  in the compartment box (:class:`ClipCompartment`, dimensions assumed) and none above the
+  retention tab. A clip is given its expected passes as ``slots`` (lateral position y in the
+  clip frame [m] from the route's parallel-insertion offset, bundle diameter [m]); a slot's
+  coverage is the fraction of the compartment's length (``bins`` slices along x) that holds
+  seat points within the bundle's radius + ``slot_tol`` of its y (density-independent: the
+  camera's resolution does not matter). Probability = min over the slots of the coverage x
+  n_in / (n_in + n_above), n_in / n_above the points in the compartment / in the entry above
+  the tab: one sub-branch missed (an empty slot) or one resting on the tab fails the clip
+  whatever the other pass did and in whichever order they came. No slots given: one bundle
+  anywhere in the seat.
 * :func:`inspect_clips`: crop + classify every clip; a clip under ``threshold`` maps to the
   local corrective action of Sec. 1.2.5 ("errors trigger local corrective actions"): a push
   of that clip (:func:`corrective_operation`).
@@ -108,17 +113,31 @@ class GeometricClipCheck:
     compartment: ClipCompartment = ClipCompartment()
     crop: CropBox = CropBox()
     bins: int = 4  # slices of the compartment along x that must each hold wire points
+    # expected passes: (lateral y in the clip frame [m], bundle diameter [m]); () -> one bundle
+    # anywhere in the seat
+    slots: tuple[tuple[float, float], ...] = ()
+    slot_tol: float = 0.001  # [m] lateral placement tolerance of a bundle in its slot
 
-    def counts(self, points_normalised: np.ndarray) -> tuple[int, int, float]:
-        """(n_in, n_above, coverage) of a normalised crop."""
+    def slot_coverage(self, points_normalised: np.ndarray) -> list[float]:
+        """Coverage in [0, 1] of each expected slot (one entry if no slots are given)."""
         p = self.crop.denormalise(np.asarray(points_normalised, float).reshape(-1, 3))
-        inside = self.compartment.in_seat(p)
-        n_above = int(np.count_nonzero(self.compartment.above_tab(p)))
-        x = p[inside, 0]
+        seat = p[self.compartment.in_seat(p)]
         edges = np.linspace(-self.compartment.length / 2, self.compartment.length / 2,
                             self.bins + 1)
-        hist, _ = np.histogram(x, bins=edges)
-        return int(inside.sum()), n_above, float(np.count_nonzero(hist) / self.bins)
+        out = []
+        for y, d in self.slots or ((0.0, np.inf),):
+            mine = np.abs(seat[:, 1] - y) <= d / 2 + self.slot_tol
+            hist, _ = np.histogram(seat[mine, 0], bins=edges)
+            out.append(float(np.count_nonzero(hist) / self.bins))
+        return out
+
+    def counts(self, points_normalised: np.ndarray) -> tuple[int, int, float]:
+        """(n_in, n_above, coverage) of a normalised crop; coverage = the least covered
+        slot's."""
+        p = self.crop.denormalise(np.asarray(points_normalised, float).reshape(-1, 3))
+        n_in = int(np.count_nonzero(self.compartment.in_seat(p)))
+        n_above = int(np.count_nonzero(self.compartment.above_tab(p)))
+        return n_in, n_above, min(self.slot_coverage(points_normalised))
 
     def probability(self, points_normalised: np.ndarray) -> float:
         n_in, n_above, coverage = self.counts(points_normalised)

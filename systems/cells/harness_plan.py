@@ -293,9 +293,14 @@ def _route(cfg: HarnessConfig, op: Operation, up: np.ndarray, t: float, where: s
         raise HarnessPlanError(f"{where}: the route of {branch.name} needs "
                                f"{length + exit_len:.3f} m of wire, the branch is "
                                f"{branch.length:.3f} m long")
+    # where the route crosses each clip, sideways in the clip frame (y) [m]: the bundle's slot
+    lateral = {name: float(_world(cfg, cfg.clips[name])[:3, 1]
+                           @ (v - _world(cfg, cfg.clips[name])[:3, 3]))
+               for name, v in zip(op.through, verts[1:], strict=True) if name in cfg.clips}
     return b.trajectory(), {"branch": branch.name, "grasp_point": grasp.tolist(),
                             "finger_opening_m": float(opening), "route_length_m": float(length),
-                            "clips": [n for n in op.through if n in cfg.clips]}
+                            "clips": [n for n in op.through if n in cfg.clips],
+                            "clip_lateral_m": lateral}
 
 
 def _check_clips(verts, is_clip, axes, op: Operation, where: str) -> None:

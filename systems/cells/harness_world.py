@@ -29,9 +29,15 @@ arms' measured TCPs do, and nothing of them acts back on the plant:
   -PUSH_DEPTH + PUSH_TOL seats the bundles resting on that clip's tab.
 * **Tape**: the auxiliary TCP's closest distance to the gun frame of each tape op.
 
-:class:`HarnessInspector` renders the wires where they ended up as a synthetic top-down depth
-cloud (:func:`~.harness_inspect.synthetic_cloud`) at the schedule's inspection times and runs
-:func:`~.harness_inspect.inspect_clips` on it.
+:class:`HarnessInspector` is the inspection's "camera": it DRAWS the world's stored per-pass
+state, it does not sense anything. At the schedule's inspection times the wire geometry this
+world computed (each bundle's recorded crossing y in the clip frame, and the height its status
+puts it at: in the seat, resting on the tab, or beside the clip on the board,
+:func:`wire_polylines`) is rendered as a synthetic top-down depth cloud
+(:func:`~.harness_inspect.synthetic_cloud`, with depth noise) and
+:func:`~.harness_inspect.inspect_clips` classifies that cloud, each clip with its expected
+passes as slots (planned lateral position, bundle diameter). The verdict comes from the cloud
+alone; the cloud never reads a verdict. The real cell would give a Zivid cloud of real wires.
 """
 
 from __future__ import annotations
@@ -43,7 +49,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
 from .harness_config import HarnessConfig
-from .harness_inspect import ClipCompartment, inspect_clips, synthetic_cloud
+from .harness_inspect import ClipCompartment, GeometricClipCheck, inspect_clips, synthetic_cloud
 from .harness_model import board_extent
 from .harness_plan import PUSH_DEPTH, TRACK_LENGTH, PlannedOp, taping_frame
 
@@ -81,6 +87,7 @@ class Pass:
     clip: str
     offset: float  # [m] the route's lateral offset
     diameter: float  # [m] of the bundle
+    lateral: float = 0.0  # [m] planned crossing's y in the clip frame: the bundle's slot
 
 
 class _Layout:
@@ -124,7 +131,8 @@ def passes_of(cfg: HarnessConfig, plans: list[PlannedOp]) -> list[Pass]:
         b = cfg.branches[p.op.branch]
         first, last = p.op.wires or (0, b.pins - 1)
         d = b.wire_diameter * math.sqrt(last - first + 1)
-        out += [Pass(p.index, c, p.op.offset, d) for c in p.info["clips"]]
+        lat = p.info.get("clip_lateral_m", {})
+        out += [Pass(p.index, c, p.op.offset, d, lat.get(c, 0.0)) for c in p.info["clips"]]
     return out
 
 
@@ -249,7 +257,9 @@ class HarnessWorld(LeafSystem):
 def wire_polylines(layout: _Layout, x: np.ndarray, frames: dict,
                    compartment: ClipCompartment) -> tuple[list[np.ndarray], list[float]]:
     """World centre lines (a 12 cm straight piece through each clip) and diameters of every
-    bundle where the world state says it is."""
+    bundle where the world state says it is: y = its recorded crossing (kept inside the seat
+    when seated / on the tab), z from its status (the seat's middle, resting on the tab, on the
+    board beside the clip). Drawn from the world's state, never from an inspection result."""
     c, lines, diams = compartment, [], []
     for j, ps in enumerate(layout.passes):
         st = layout.pass_(x, j)
@@ -316,7 +326,11 @@ class HarnessInspector(LeafSystem):
                                 compartment=w.c)
         frames = {c: w.frames[c] for c, r in zip(w.layout.clips, self._routed, strict=True)
                   if r}
-        res = inspect_clips(cloud, frames)
+        slots = {c: tuple((ps.lateral, ps.diameter) for ps in w.layout.passes if ps.clip == c)
+                 for c in frames}
+        res = inspect_clips(cloud, frames, {c: GeometricClipCheck(compartment=w.c,
+                                                                  slots=slots[c])
+                                            for c in frames})
         return np.array([res[c].probability if c in res else np.nan for c in w.layout.clips])
 
     def _update(self, c: Context, xd: DiscreteValues) -> None:
