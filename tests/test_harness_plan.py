@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from ura.systems.cells.harness_config import (
+    HOLDER_TYPES,
     HarnessConfigError,
     load_harness_config,
     parse_harness_config,
@@ -23,6 +24,7 @@ from ura.systems.cells.harness_plan import (
     INDICATOR_STOP,
     PULL_SPEED,
     ROUTE_SPEED,
+    TRACK_LENGTH,
     HarnessPlanError,
     grasp_point,
     plan_harness,
@@ -57,9 +59,30 @@ def test_example_plans_every_operation_in_order(plans, example) -> None:
     assert {p.arm for p in plans if p.op.op == "tape"} == {"auxiliary"}
     for a, b in zip(plans, plans[1:], strict=False):
         assert b.t0 == pytest.approx(a.tf, abs=1e-9)
-    ins = plans[0].info
-    assert ins["fin_force_N"] == 15.0 and ins["indicator_stop_m"] == INDICATOR_STOP
-    assert plans[4].info["fin_force_N"] == 11.0  # the 11-pin holder (FEA, Sec. 1.2.2)
+    # every pull stops on the Sec. 1.2.5 threshold, each against the fins of its own holder
+    doc = _doc()
+    for p in (p for p in plans if p.op.op == "insert"):
+        holder = doc["holders"][doc["branches"][p.op.branch]["connector"]]
+        assert p.info["fin_force_N"] == pytest.approx(HOLDER_TYPES[holder["type"]][0],
+                                                      abs=1e-12)
+        assert p.info["indicator_stop_m"] == pytest.approx(INDICATOR_STOP, abs=1e-15)
+
+
+def test_holder_fin_force_follows_its_type_in_the_file(monkeypatch) -> None:
+    """The fin force of a pull comes from the holder's ``type`` in the configuration file:
+    a stiffer (hypothetical) 6-pin holder type makes the plan's and the world's force rise."""
+    from ura.systems.cells.harness_world import F_GUIDE, fin_force
+
+    monkeypatch.setitem(HOLDER_TYPES, "pin6_stiff", (18.0, (6,), 0.012))
+    doc = _doc()
+    doc["holders"]["H6"]["type"] = "pin6_stiff"
+    plans = plan_harness(parse_harness_config(doc, "cell.yaml"))
+    fins = {p.op.branch: p.info["fin_force_N"] for p in plans if p.op.op == "insert"}
+    assert fins["B6"] == pytest.approx(18.0, abs=1e-12)  # was 15 N with type pin6
+    assert fins["B11"] == pytest.approx(11.0, abs=1e-12)  # the other holders unchanged
+    s = np.linspace(0.0, TRACK_LENGTH, 3001)
+    peak = max(fin_force(v, fins["B6"]) for v in s)
+    assert peak == pytest.approx(F_GUIDE + 18.0, rel=0.01)  # the ramp's sampled top
 
 
 def test_references_are_continuous_and_tool_points_down(plans, example) -> None:
@@ -180,6 +203,27 @@ def test_bad_configurations_name_file_and_key(edit, message) -> None:
     with pytest.raises(HarnessConfigError, match=None) as info:
         parse_harness_config(doc, "cell.yaml")
     assert str(info.value).startswith("cell.yaml: ") and message in str(info.value)
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda d: d.__setitem__("holders", [1, 2]), "holders: expected a mapping of names"),
+    (lambda d: d.__setitem__("branches", "x"), "branches: expected a mapping of names"),
+    (lambda d: d.__setitem__("clips", 3), "clips: expected a mapping of names"),
+    (lambda d: d.__setitem__("vias", ["V1"]), "vias: expected a mapping of names"),
+    (lambda d: d.__setitem__("sequence", {"op": "insert"}), "sequence: expected a list"),
+    (lambda d: d["clips"]["C1"].__setitem__("type", "pin6"), "clips.C1: unknown keys ['type']"),
+    (lambda d: d["vias"]["V1"].__setitem__("rpy_deg", [0, 0, 90]),
+     "vias.V1: unknown keys ['rpy_deg']"),
+    (lambda d: d["bench"].__setitem__("type", "pin6"), "bench: unknown keys ['type']"),
+])
+def test_sections_of_the_wrong_type_and_stray_keys_are_config_errors(edit, message) -> None:
+    """A section of the wrong type is a HarnessConfigError naming it (was AttributeError); a
+    frame key that belongs elsewhere (a clip's ``type``, a via's ``rpy_deg``) is unknown."""
+    doc = _doc()
+    edit(doc)
+    with pytest.raises(HarnessConfigError) as info:
+        parse_harness_config(doc, "cell.yaml")
+    assert str(info.value).startswith("cell.yaml: ") and message in str(info.value), info.value
 
 
 @pytest.mark.parametrize(("edit", "message"), [

@@ -156,12 +156,15 @@ def _vec(err: _Errors, key: str, value: Any, n: int = 3) -> tuple[float, ...] | 
     return out
 
 
-def _frame(err: _Errors, key: str, spec: Any, rotation: bool = True) -> Frame | None:
+def _frame(err: _Errors, key: str, spec: Any, rotation: bool = True,
+           extra: frozenset[str] = frozenset()) -> Frame | None:
+    """A frame {xyz, rpy_deg} (``rotation=False``: {xyz} only); ``extra``: other keys the
+    caller reads (a holder's ``type``); any other key is an error."""
     if not isinstance(spec, dict):
         err.add(key, f"expected a mapping with xyz{' and rpy_deg' if rotation else ''}, got "
                 f"{spec!r}")
         return None
-    unknown = set(spec) - {"xyz", "rpy_deg", "type"}
+    unknown = set(spec) - {"xyz", *(("rpy_deg",) if rotation else ()), *extra}
     if unknown:
         err.add(key, f"unknown keys {sorted(unknown)}")
     xyz = _vec(err, f"{key}.xyz", spec.get("xyz"))
@@ -170,6 +173,19 @@ def _frame(err: _Errors, key: str, spec: Any, rotation: bool = True) -> Frame | 
         return None
     q = quat_from_rpy(np.radians(rpy))
     return Frame(xyz, tuple(float(v) for v in q))  # type: ignore[arg-type]
+
+
+def _section(err: _Errors, doc: dict, key: str, kind: type = dict) -> Any:
+    """The top-level section ``key`` if it is a ``kind`` (dict: a mapping of named items,
+    list: the sequence); else the error, naming the key, and an empty one."""
+    value = doc.get(key)
+    if value is None:
+        return kind()
+    if not isinstance(value, kind):
+        what = "a mapping of names to items" if kind is dict else "a list"
+        err.add(key, f"expected {what}, got {type(value).__name__} {value!r}")
+        return kind()
+    return value
 
 
 def _number(err: _Errors, key: str, value: Any, *, positive: bool = False,
@@ -210,22 +226,22 @@ def parse_harness_config(doc: Any, source: str = "<config>") -> HarnessConfig:
     err.raise_if_any()
     bench = _frame(err, "bench", doc["bench"])
     holders = {}
-    for name, spec in (doc.get("holders") or {}).items():
-        f = _frame(err, f"holders.{name}", spec)
+    for name, spec in _section(err, doc, "holders").items():
+        f = _frame(err, f"holders.{name}", spec, extra=frozenset({"type"}))
         typ = spec.get("type") if isinstance(spec, dict) else None
         if typ not in HOLDER_TYPES:
             err.add(f"holders.{name}.type", f"{typ!r} is not one of {sorted(HOLDER_TYPES)}")
         elif f is not None:
             holders[name] = Holder(name, typ, f)
-    clips = {name: f for name, spec in (doc.get("clips") or {}).items()
+    clips = {name: f for name, spec in _section(err, doc, "clips").items()
              if (f := _frame(err, f"clips.{name}", spec)) is not None}
-    vias = {name: f.xyz for name, spec in (doc.get("vias") or {}).items()
+    vias = {name: f.xyz for name, spec in _section(err, doc, "vias").items()
             if (f := _frame(err, f"vias.{name}", spec, rotation=False)) is not None}
     clash = (set(clips) & set(vias)) | (set(holders) & (set(clips) | set(vias)))
     if clash:
         err.add("<names>", f"names used twice among holders, clips and vias: {sorted(clash)}")
-    branches = _branches(err, doc.get("branches") or {}, holders)
-    sequence = _sequence(err, doc.get("sequence") or [], branches, clips, vias)
+    branches = _branches(err, _section(err, doc, "branches"), holders)
+    sequence = _sequence(err, _section(err, doc, "sequence", list), branches, clips, vias)
     err.raise_if_any()
     return HarnessConfig(str(doc.get("name", Path(source).stem)), source, bench,  # type: ignore[arg-type]
                          holders, clips, vias, branches, tuple(sequence))
