@@ -86,8 +86,8 @@ def test_cable_resting_on_the_plate_settles_at_the_rules_step(rule: bool) -> Non
     """A cable lying on the plate (the env's: 0.6 m, E = 10 MPa), sliding at 2 cm/s, under
     Drake's semi-explicit Euler: at the rule's step (which includes the friction's damping
     mu g / v_eps) friction stops it and every velocity decays to ~0; at the old rule's step
-    (the bound without the plate, 0.61 ms > 2 v_eps / (mu g) = 0.41 ms) the tangential velocity
-    flips sign every step (+-1.1 mm/s) and never stops."""
+    (the bound without the plate and with the former fixed c_a = 2 N s/m, 0.61 ms > 2 v_eps /
+    (mu g) = 0.41 ms) the tangential velocity flips sign every step (+-1.1 mm/s), never stops."""
     from pydrake.systems.analysis import ResetIntegratorFromFlags, Simulator
 
     from ura.systems.dlo.model import straight_cable
@@ -97,7 +97,8 @@ def test_cable_resting_on_the_plate_settles_at_the_rules_step(rule: bool) -> Non
     x0, _, idx = initial_state(p)
     choice = choose_step(p, dt_min=1e-4)
     assert choice.integrator == "explicit"
-    dt = choice.dt if rule else min(1e-3, 0.5 * explicit_step_bound(p, x0, idx))
+    old = p.with_(attachment_damping=2.0)
+    dt = choice.dt if rule else min(1e-3, 0.5 * explicit_step_bound(old, x0, idx))
     assert (dt < 4.1e-4) is rule
     z = p.plate_z + p.radius - p.mass * p.gravity / p.contact_stiffness  # resting penetration
     x = straight_cable(p, [0.4, 0.0, z], [1.0, 0.0, 0.0])

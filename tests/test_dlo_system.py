@@ -18,12 +18,14 @@ from ura.systems.dlo.system import Attachment, CableSystem
 SOFT = CableParams(youngs_modulus=12.6e6, n=6, damping=2e-3)  # Table 3.1 row 1, 6 masses
 
 
-def _falling_cable(integrator: str, dt: float, horizon: float = 0.3) -> np.ndarray:
-    """A cable anchored at one end, released horizontal; logs the energy (T, 5)."""
+def _falling_cable(integrator: str, dt: float, horizon: float = 0.3,
+                   log_period: float = 0.005) -> np.ndarray:
+    """A cable anchored at one end, released horizontal; logs the energy (T, 5) every
+    ``log_period`` [s] (the simulator shortens a fixed step to land on a publish time)."""
     x0 = straight_cable(SOFT, [0, 0, 1], [1, 0, 0])
     builder = DiagramBuilder()
     cable = builder.AddSystem(CableSystem(SOFT, x0, [Attachment(0, None, tuple(x0[0]))]))
-    log = builder.AddSystem(VectorLogSink(5, 0.005))
+    log = builder.AddSystem(VectorLogSink(5, log_period))
     builder.Connect(cable.GetOutputPort("energy"), log.get_input_port())
     diagram = builder.Build()
     sim = Simulator(diagram)
@@ -62,10 +64,11 @@ def test_energy_never_grows_without_input(integrator: str, dt: float) -> None:
 
 def test_drake_semi_explicit_euler_blows_up_above_the_bound() -> None:
     """Drake's SemiExplicitEulerIntegrator at 1.3x the computed bound diverges (the bound is
-    the scheme's, not just our kernel's)."""
+    the scheme's, not just our kernel's). Logged every 5 steps: a publish period that is not a
+    multiple of dt makes the simulator shorten steps to land on it, i.e. a smaller mean step."""
     x0 = straight_cable(SOFT, [0, 0, 1], [1, 0, 0])
     bound = explicit_step_bound(SOFT, x0, np.array([0]))
-    e = _falling_cable("semi_explicit_euler", 1.3 * bound, horizon=0.1)
+    e = _falling_cable("semi_explicit_euler", 1.3 * bound, horizon=0.1, log_period=5 * 1.3 * bound)
     mech = e[:, 0] + e[:, 1] + e[:, 2]
     assert not np.all(np.isfinite(mech)) or mech.max() > mech[0] + 10.0 * abs(mech[0])
 

@@ -19,6 +19,11 @@ sqrt(|v_t|^2 + v_eps^2)``. The spring's energy ``k_c d^2 / 2`` counts as elastic
 
 Attachment (an end held by a gripper or fixed to the world): a spring ``k_a`` + damper ``c_a``
 between the mass and its anchor point; the body holding the anchor feels the opposite force.
+The damper scales with the node mass, ``c_a = 2 zeta sqrt(k_a m)`` (``zeta`` =
+``attachment_damping_ratio``, default 1: the anchored mass on its spring critically damped),
+unless ``attachment_damping`` gives c_a in N s/m (the former fixed 2 N s/m: zeta = 0.33 on the
+default 0.9 m cable, zeta ~ 20 and c_a / m ~ 2e6 1/s on a 2 cm DR cable of 1e-6 kg masses,
+where it, not the cable, set the explicit step bound).
 
 Units SI throughout: positions [m] (n, 3), velocities [m/s] (n, 3), forces [N] (n, 3).
 """
@@ -48,7 +53,8 @@ class CableParams:
     Attributes (SI): length [m], radius [m], density [kg/m^3], youngs_modulus [Pa], n [-]
     masses (>= 3), damping k_d [N s/m] per mass (Eq. 3.1), contact: plate_z [m] (None: no
     plate), contact_stiffness [N/m] and contact_damping [N s/m] per mass, friction [-];
-    attachment_stiffness [N/m], attachment_damping [N s/m].
+    attachment_stiffness [N/m], attachment_damping [N s/m] (None: from
+    attachment_damping_ratio [-], module docstring; :attr:`attachment_c` is the value used).
     """
 
     length: float = 0.9
@@ -63,10 +69,12 @@ class CableParams:
     contact_damping: float = 0.5
     friction: float = 0.5
     # A discrete plant holds the attachment force over its step h (zero-order hold), which
-    # acts as a negative damping k_a h / 2 on the body: keep attachment_damping > k_a h / 2
-    # (1 N s/m at h = 1 ms with these defaults; 0.2 mm sag under 0.45 N).
+    # acts as a negative damping k_a h / 2 on the body: keep c_a > k_a h / 2 (1 N s/m at
+    # h = 1 ms with these defaults, i.e. m > k_a h^2 / (16 zeta^2) = 1.25e-4 kg at zeta = 1;
+    # the env's masses are >= 7.7e-4 kg; 0.2 mm sag under 0.45 N).
     attachment_stiffness: float = 2.0e3
-    attachment_damping: float = 2.0
+    attachment_damping: float | None = None
+    attachment_damping_ratio: float = 1.0
 
     def __post_init__(self) -> None:
         if self.n < 3:
@@ -76,6 +84,12 @@ class CableParams:
                 raise ValueError(f"CableParams.{name} must be > 0, got {getattr(self, name)}")
         if self.damping < 0:
             raise ValueError(f"CableParams.damping must be >= 0, got {self.damping}")
+        if self.attachment_damping is not None and self.attachment_damping < 0:
+            raise ValueError("CableParams.attachment_damping must be >= 0 or None, got "
+                             f"{self.attachment_damping}")
+        if self.attachment_damping_ratio < 0:
+            raise ValueError("CableParams.attachment_damping_ratio must be >= 0, got "
+                             f"{self.attachment_damping_ratio}")
 
     @property
     def area(self) -> float:
@@ -103,6 +117,14 @@ class CableParams:
         return self.density * self.area * self.length
 
     @property
+    def attachment_c(self) -> float:
+        """The attachment damper c_a [N s/m]: ``attachment_damping``, or 2 zeta sqrt(k_a m)."""
+        if self.attachment_damping is not None:
+            return float(self.attachment_damping)
+        return 2.0 * self.attachment_damping_ratio * math.sqrt(
+            self.attachment_stiffness * self.mass)
+
+    @property
     def k_s(self) -> float:
         """Linear spring stiffness E A / l0 [N/m] (Eq. 3.3)."""
         return self.youngs_modulus * self.area / self.segment_length
@@ -124,7 +146,7 @@ def params_arrays(p: CableParams) -> np.ndarray:
                      0.0 if p.plate_z is None else 1.0,
                      0.0 if p.plate_z is None else p.plate_z,
                      p.contact_stiffness, p.contact_damping, p.friction, p.radius,
-                     p.attachment_stiffness, p.attachment_damping], dtype=float)
+                     p.attachment_stiffness, p.attachment_c], dtype=float)
 
 
 def straight_cable(p: CableParams, start: np.ndarray, direction: np.ndarray) -> np.ndarray:

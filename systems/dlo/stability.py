@@ -109,7 +109,7 @@ def _damping_rates(p: CableParams, anchor_idx: np.ndarray | None,
     plus (``plate_contact``) friction on x, y and contact damping on z at every mass."""
     g = np.full(3 * p.n, p.damping / p.mass)
     for i in ([] if anchor_idx is None else np.asarray(anchor_idx) % p.n):
-        g[3 * i: 3 * i + 3] += p.attachment_damping / p.mass
+        g[3 * i: 3 * i + 3] += p.attachment_c / p.mass
     if plate_contact:
         g[0::3] += friction_damping_rate(p)
         g[1::3] += friction_damping_rate(p)

@@ -7,7 +7,7 @@ second-order continuous system, every Drake integrator applies (semi-explicit Eu
 RK45, implicit Euler, Radau, ...).
 
 Attachments: each :class:`Attachment` ties one mass to an anchor with a spring-damper
-(:class:`~.model.CableParams` ``attachment_stiffness`` / ``attachment_damping``); the anchor is
+(:class:`~.model.CableParams` ``attachment_stiffness`` / ``attachment_c``); the anchor is
 fixed in the world or is a point of a plant body. With body anchors the system has the inputs
 ``body_poses`` (the plant's ``body_poses``: list of RigidTransform) and
 ``body_spatial_velocities`` (the plant's ``body_spatial_velocities``), and its output
