@@ -7,7 +7,8 @@ serial port, the Hand-E over Modbus RTU, the 3-joint bench wrist over URA's LCM 
 messages) runs the same ``GoNoGoController`` as the simulated cell, through
 :class:`StationCellAdapter` (the wrist's x joint is the insertion axis, the fingers close on
 the hose), in real time. :func:`emulated_hose_bench` starts the devices on real transports
-(two ptys + ``memq://``) coupled through :class:`HoseOnPin`: the hose strip on the pads
+(two ptys + ``memq://``) coupled through
+:class:`~ura.systems.tactile.hil_scenes.HoseOnPin`: the hose strip on the pads
 sheared by the pin fit's axial force at the emulated wrist's travel
 (``ura.systems.hose.fit``: F = (s - engage) / (1 / k_unit + 1 / 2 k_shear), k_unit = the
 pin fit in series with the hose column), so the board's frames carry the indicator.
@@ -33,7 +34,6 @@ import math
 import sys
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -41,10 +41,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import BasicVector, Context, DiagramBuilder, LeafSystem
 
 from ura.models.hande import PAD_MU
-from ura.systems.hose.fit import HoseSpec, PinFit, face_stiffness, series_force
+from ura.systems.hose.fit import HoseSpec, PinFit, face_stiffness
 from ura.systems.hose.gonogo import DECISION_NAMES, GoNoGoController, GoNoGoParams
 from ura.systems.tactile.hil import TactileGripperHIL, VirtualCable
-from ura.systems.tactile.hil_scenes import LatchedPlug
+from ura.systems.tactile.hil_scenes import HoseOnPin
 from ura.systems.tactile.taxels import TaxelArrayParams
 
 from ..app import add_logger, collect_logs
@@ -54,30 +54,6 @@ from .common import gauge_of, grasp_of, hose_of, pins_of, probe_of, spec_of
 
 SQUEEZE = 0.35e-3  # [m] finger command inside the hose radius
 HOSE_F_REF, HOSE_D_REF = 10.0, 0.5e-3  # [N] per pad at [m] indentation: the hose wall's law
-
-
-@dataclass
-class HoseOnPin(LatchedPlug):
-    """A hose between the pads pushed onto a pin (module docstring): ``engage`` [m] of wrist
-    travel before the pin's tip, ``k_unit`` [N/m] pin fit + hose column in series (0 =
-    clearance). The latch fields of LatchedPlug are unused (latch_stiffness = 1)."""
-
-    engage: float = 0.022
-    k_unit: float = 0.0
-
-    def shear(self, gap: float, x_wrist: float | None = None) -> float:
-        """Pad shear u [m] = F / (2 k_shear), F the pin's axial resistance at the travel since
-        the grasp; capped by the Coulomb grip."""
-        x = float(self.wrist_q()[0]) if x_wrist is None else float(x_wrist)
-        F_n = float(self.force(gap))
-        with self._lock:
-            if F_n <= 0 or self._x_grip is None:
-                self._x_grip = x
-            travel = x - self._x_grip
-        F = float(series_force(travel - self.engage, self.k_unit, 2.0 * self.k_shear)) \
-            if self.k_unit > 0 else 0.0
-        u = F / (2.0 * self.k_shear)
-        return float(min(u, self.mu * F_n / self.k_shear))
 
 
 class StationCellAdapter(LeafSystem):
@@ -129,13 +105,13 @@ def emulated_hose_bench(scenario: Scenario, inner_diameter: float, pin: str = "g
     from ura.systems.hardware.emulators import JointLcmEmulator
     from ura.systems.hardware.lcmtypes.lcmt_ura_joint_command import lcmt_ura_joint_command
 
-    from ..tactile.emulation import EmulatedTactileBench, LcmPump, _PumpedLcm
+    from ..tactile.emulation import EmulatedTactileBench, LcmPump, PumpedLcm
 
     spec = spec_of(scenario)
     hose, grasp = hose_of(spec, inner_diameter), grasp_of(spec)
     d_pin = pins_of(spec)[0 if pin == "go" else 1]
     lcm = DrakeLcm("memq://")
-    view = _PumpedLcm(lcm)
+    view = PumpedLcm(lcm)
     wrist = JointLcmEmulator(view, num_joints=3, name="wrist",
                              command_channel="TACTILE_WRIST_COMMAND",
                              status_channel="TACTILE_WRIST_STATUS", lower=-0.5, upper=0.5,

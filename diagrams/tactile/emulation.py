@@ -67,7 +67,7 @@ CONNECTOR_RADIUS = 2.0e-3  # [m] the plug of connector_pull (as in the simulated
 PLUG_F_REF, PLUG_D_REF = 30.0, 1.0e-3
 
 
-class _PumpedLcm:
+class PumpedLcm:
     """The emulator's view of the station's DrakeLcm: ``Publish`` goes to it; ``Subscribe``
     hands the handler to :class:`LcmPump` instead of DrakeLcm (module docstring)."""
 
@@ -83,6 +83,9 @@ class _PumpedLcm:
 
     def get_lcm_url(self) -> str:
         return self.lcm.get_lcm_url()
+
+
+_PumpedLcm = PumpedLcm  # the former private name, kept as an alias
 
 
 class LcmPump:
@@ -255,4 +258,5 @@ def emulated_tactile_bench(scenario: Scenario, object_name: str | None = None, *
         wrist.go_silent()  # before the pty devices stop and the DrakeLcm may be released
 
 
-__all__ = ["EmulatedTactileBench", "bench_radius", "emulated_tactile_bench"]
+__all__ = ["EmulatedTactileBench", "LcmPump", "PumpedLcm", "bench_radius",
+           "emulated_tactile_bench"]

@@ -201,3 +201,35 @@ class LatchedPlug(_OnCable):
 
 
 __all__ = ["AlignedCable", "LatchedPlug", "PadKinematics"]
+
+
+@dataclass
+class HoseOnPin(LatchedPlug):
+    """A hose between the pads pushed onto a Go/No-Go pin (thesis Sec. 1.3.3; the emulated
+    bench of ``ura.diagrams.hose.hardware``): ``engage`` [m] of wrist travel before the pin's
+    tip, ``k_unit`` [N/m] pin fit + hose column in series (0 = clearance). The pad shear is
+    the pin's axial resistance ``F = (x - engage) / (1 / k_unit + 1 / 2 k_s)``
+    (``ura.systems.hose.fit.series_force``) over the two pads, ``u = F / (2 k_s)``, capped by
+    the Coulomb grip. The latch fields of LatchedPlug are unused (latch_stiffness = 1)."""
+
+    engage: float = 0.022
+    k_unit: float = 0.0
+
+    def shear(self, gap: float, x_wrist: float | None = None) -> float:
+        """Pad shear u [m] = F / (2 k_shear), F the pin's axial resistance at the travel since
+        the grasp; capped by the Coulomb grip."""
+        from ura.systems.hose.fit import series_force
+
+        x = float(self.wrist_q()[0]) if x_wrist is None else float(x_wrist)
+        F_n = float(self.force(gap))
+        with self._lock:
+            if F_n <= 0 or self._x_grip is None:
+                self._x_grip = x
+            travel = x - self._x_grip
+        F = float(series_force(travel - self.engage, self.k_unit, 2.0 * self.k_shear)) \
+            if self.k_unit > 0 else 0.0
+        u = F / (2.0 * self.k_shear)
+        return float(min(u, self.mu * F_n / self.k_shear))
+
+
+__all__ += ["HoseOnPin"]
