@@ -142,4 +142,16 @@ def test_hose_spiral_search_app_quick():
         assert key in m
     assert m["trials"] == 6
     assert m["found_rate"] == pytest.approx(1.0, abs=1e-12)  # all 6 errors within reach
-    assert 1 <= m["attempts_D10_max"] <= m["attempts_D5_max"] + 10
+    # the spiral's covering bound for each sampled error radius |e|: its points grow in
+    # radius, the found point lies within the countersink's capture D / 2 of the entrance,
+    # so it is among the N(|e| + D/2) points inside that radius; the points inside
+    # |e| - D/2 are all farther than D / 2 from it and were rejected on contact
+    for t in m["per_trial"]:
+        D = t["D_mm"] * 1e-3
+        pts = spiral_points(D, sc.app.search_radius_mm * 1e-3)
+        rho = np.linalg.norm(pts, axis=1)
+        e = float(np.linalg.norm(t["error_mm"])) * 1e-3
+        lower = int(np.sum(rho <= e - D / 2))
+        upper = int(np.sum(rho < e + D / 2))
+        assert t["outcome"] == "found", t
+        assert lower < t["attempts"] <= upper, (t, lower, upper)
