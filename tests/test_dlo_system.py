@@ -62,6 +62,48 @@ def test_energy_never_grows_without_input(integrator: str, dt: float) -> None:
         assert np.ptp(e[:, 4]) < 1e-2 * scale, np.ptp(e[:, 4]) / scale
 
 
+def _sliding_cable(p: CableParams) -> tuple[np.ndarray, np.ndarray]:
+    """A 0.6 m cable anchored at one end (its anchored mass ringing on the attachment at
+    0.5 m/s), 5 cm above the plate, thrown along +x at 0.3 m/s: it lands, slides with
+    friction, bounces on the contact damper. RK5 (error-controlled, target accuracy 1e-7) for
+    0.4 s; returns the energy log (T, 5) and the points log (T, 3n)."""
+    x0 = straight_cable(p, [0, 0, 0.05], [1, 0, 0.02])
+    builder = DiagramBuilder()
+    cable = builder.AddSystem(CableSystem(p, x0, [Attachment(0, None, tuple(x0[0]))]))
+    logs = [builder.AddSystem(VectorLogSink(k, 0.005)) for k in (5, 3 * p.n)]
+    builder.Connect(cable.GetOutputPort("energy"), logs[0].get_input_port())
+    builder.Connect(cable.GetOutputPort("points"), logs[1].get_input_port())
+    sim = Simulator(builder.Build())
+    v0 = np.zeros((p.n, 3))
+    v0[:, 0] = 0.3
+    v0[0] = (0.0, 0.5, 0.5)
+    cable.set_positions(cable.GetMyMutableContextFromRoot(sim.get_mutable_context()), x0, v0)
+    integ = ResetIntegratorFromFlags(sim, "runge_kutta5", 1e-3)
+    integ.set_target_accuracy(1e-7)
+    sim.AdvanceTo(0.4)
+    return tuple(lg.FindLog(sim.get_context()).data().T for lg in logs)
+
+
+def test_total_energy_is_conserved_with_contact_friction_and_attachment() -> None:
+    """total = kinetic + elastic + gravity + dissipated (D = the integral of the dissipated
+    power, >= 0: minus the power of every non-conservative force, so E_mech = E_0 - D) stays
+    constant under RK5 with every channel on: k_d, the plate's contact damper and friction,
+    the attachment damper. Tolerance 2e-5 M g L: RK5 at target accuracy 1e-7 (measured ~1e-7 to
+    2e-6 M g L). Each channel dissipates a measurable share (the run without it loses less)."""
+    p = CableParams(length=0.6, n=8, plate_z=0.0, youngs_modulus=10e6)
+    scale = p.total_mass * p.gravity * p.length
+    e, pts = _sliding_cable(p)
+    assert np.ptp(e[:, 4]) < 2e-5 * scale, np.ptp(e[:, 4]) / scale
+    mech = e[:, :3].sum(axis=1)
+    assert mech[-1] == pytest.approx(mech[0] - e[-1, 3], abs=2e-5 * scale)  # E_mech = E_0 - D
+    assert np.all(np.diff(e[:, 3]) >= -1e-12) and e[-1, 3] > 0.02 * scale
+    assert pts[:, 2::3].min() < p.plate_z + p.radius  # it touched the plate
+    for off in ({"friction": 0.0}, {"contact_damping": 0.0}, {"attachment_damping": 0.0}):
+        e_off, _ = _sliding_cable(p.with_(**off))
+        assert np.ptp(e_off[:, 4]) < 2e-5 * scale, (off, np.ptp(e_off[:, 4]) / scale)
+        assert e_off[-1, 3] < e[-1, 3] - 1e-3 * scale, (off, e_off[-1, 3], e[-1, 3])
+
+
 def test_drake_semi_explicit_euler_blows_up_above_the_bound() -> None:
     """Drake's SemiExplicitEulerIntegrator at 1.3x the computed bound diverges (the bound is
     the scheme's, not just our kernel's). Logged every 5 steps: a publish period that is not a

@@ -266,8 +266,11 @@ def forces_into(x: np.ndarray, v: np.ndarray, pa: np.ndarray, anchor_idx: np.nda
                 fa: np.ndarray) -> float:
     """Write the total force on each mass (n, 3) [N] (right-hand side of Eq. 3.1 with the
     -k_d v term moved over) into ``f`` and the attachment forces on the anchors (k, 3) [N]
-    into ``fa``; return the dissipated power [W] (>= 0: minus the power of the
-    non-conservative forces, velocities relative to the anchors)."""
+    into ``fa``; return the dissipated power P_d [W] (>= 0): MINUS the power of the
+    non-conservative forces (k_d, contact damper and the normal force's clip, friction,
+    attachment damper; velocities relative to the anchors), so that d E_mech / dt = -P_d and
+    E_mech + D is constant with D = integral of P_d dt >= 0 (CableSystem's ``energy`` output:
+    total = kinetic + elastic + gravity + D)."""
     n = x.shape[0]
     m, k_d, grav = pa[0], pa[4], pa[5]
     _grad_into(x, pa, anchor_idx, anchor_p, f)

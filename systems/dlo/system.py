@@ -18,8 +18,11 @@ cable).
 The cable's scalars are a numeric parameter of the context (:meth:`CableSystem.set_params`).
 
 Outputs: ``points`` (3n) [m], ``velocities`` (3n) [m/s], ``energy`` (5) = [kinetic, elastic,
-gravity (z = 0 datum), dissipated, total] [J] (total = the sum: constant without input),
-``spatial_forces``.
+gravity (z = 0 datum), dissipated D, total] [J], ``spatial_forces``. D >= 0 is the integral of
+the dissipated power (minus the non-conservative forces' power, :func:`~.model.forces_into`),
+so E_mech = E_0 - D and total = E_mech + D (the sum, PLUS D) is constant without input and
+with fixed anchors (tests/test_dlo_system.py: with contact, friction and attachment damping
+under RK5, within 2e-5 M g L; measured 2.7e-7).
 """
 
 from __future__ import annotations
