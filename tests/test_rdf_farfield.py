@@ -13,7 +13,7 @@ from rdf_helpers import minima_reference, workspace_cloud
 from ura import models
 from ura.systems.rdf import RobotRdf
 from ura.systems.rdf.accuracy import sample_heldout
-from ura.systems.rdf.farfield import D0, D1, R0, R_IN, blend, build_far_field
+from ura.systems.rdf.farfield import D0, D1, blend, build_far_field
 from ura.systems.rdf.meshes import MeshSdf
 
 Q_HOME = np.array(models.robot_info("panda").q_home)
@@ -28,12 +28,12 @@ def plain() -> RobotRdf:
 
 @pytest.fixture(scope="module")
 def tables(plain) -> dict:
-    """Far fields (grid 17, 40 radii: 69k exact queries each, ~2 s) of the LINKS' meshes."""
+    """Far fields (grid 17, 56 radii: 97k exact queries each, ~3 s) of the LINKS' meshes."""
     out = {}
     for name in LINKS:
         i = plain.weights.links[name][0]
         m = plain.weights.meshes[i]
-        out[i] = build_far_field(m.mesh, m.model.normalisation, grid=17, radii=40)
+        out[i] = build_far_field(m.mesh, m.model.normalisation, grid=17, radii=56)
     return out
 
 
@@ -58,7 +58,7 @@ def test_table_is_exact_at_its_nodes(plain, tables):
     rows = np.arange(50)
     d[rows, a] = np.where(face % 2, -1.0, 1.0)
     d[rows, (a + 1) % 3], d[rows, (a + 2) % 3] = g[iu], g[iv]
-    x = d / np.linalg.norm(d, axis=1)[:, None] * (R0 + np.exp(ff.t[it]))[:, None]
+    x = d / np.linalg.norm(d, axis=1)[:, None] * np.exp(ff.t[it])[:, None]
     v, _ = ff.evaluate(x)
     np.testing.assert_allclose(v, ff.values[face, iu, iv, it], rtol=0, atol=1e-9)
     exact = MeshSdf(m.mesh)(m.model.normalisation.center + m.model.normalisation.scale * x)
@@ -86,12 +86,12 @@ def test_far_bands_accuracy_and_near_band_unchanged(plain, far):
 
 
 def test_blend_is_continuous_and_its_gradient_consistent():
-    """The blended value is C^0 across the blend's edges (radius R_IN and distances D0,
-    D0 + D1), and its gradient is the derivative of the blend (finite differences, with
-    linear test fields whose gradients are exact)."""
+    """The blended value is C^0 across the blend's edges (distances D0 and D0 + D1), and its
+    gradient is the derivative of the blend (finite differences, with linear test fields
+    whose gradients are exact)."""
     rng = np.random.default_rng(SEED + 7)
     x = rng.normal(size=(400, 3))
-    x *= (rng.uniform(R_IN, 0.3, 400) / np.linalg.norm(x, axis=1))[:, None]
+    x *= (rng.uniform(0.0, 0.3, 400) / np.linalg.norm(x, axis=1))[:, None]
     a, b = np.array([0.3, -0.2, 0.5]), np.array([-0.1, 0.4, 0.2])
     scale = 0.1
 

@@ -15,16 +15,19 @@ centimetres:
 
 * nodes: directions on a cube map (6 faces of G x G nodes, face coordinates u, v in
   [-1, 1], the direction normalise(+-e_a + u e_b + v e_c)) times R radii
-  r_k = R0 + exp(t_k), t uniform in [log(R_IN - R0), log(r_max - R0)], r_max = 1 + REACH/s
-  (the spacing grows with the radius, as the distances do); per node the exact distance / s
-  and the exact gradient (the unit vector from the closest surface point);
+  r_k = exp(t_k), t uniform in [log R_MIN, log r_max], r_max = 1 + REACH/s (the spacing
+  grows with the radius, as the distances do; the table covers the whole space: a link's
+  normalisation centre can lie outside a concave link, centimetres from its surface); per
+  node the exact distance / s and the exact gradient (the unit vector from the closest
+  surface point);
 * evaluation: trilinear in (u, v, t) on the point's face (face-edge nodes are shared by the
-  adjacent faces, so the interpolant is continuous across the seams); beyond r_max the value
-  at r_max n plus (|x| - r_max) (the radial extension from a far sphere, whose relative error
-  decays as 1/|x|); the gradient is the interpolated exact gradient;
-* blending (:func:`blend`), for |x| > R_IN: f = (1 - b) f_B + b f_far with
-  b = S((f_far - D0) / D1) S((|x| - R_IN) / W_IN), S the smoothstep 3 s^2 - 2 s^3 on [0, 1]
-  (f_B: the Bernstein field, extended outside the ball): the fit within D0 = 1.5 cm of the
+  adjacent faces, so the interpolant is continuous across the seams); below R_MIN the value
+  at R_MIN n (off by at most R_MIN s, 1-Lipschitz); beyond r_max the value at r_max n plus
+  (|x| - r_max) (the radial extension from a far sphere, whose relative error decays as
+  1/|x|); the gradient is the interpolated exact gradient;
+* blending (:func:`blend`): f = (1 - b) f_B + b f_far with b = S((f_far - D0) / D1), S the
+  smoothstep 3 s^2 - 2 s^3 on [0, 1] (f_B: the Bernstein field, extended outside the
+  ball): the fit within D0 = 1.5 cm of the
   surface, the exact table beyond D0 + D1 = 3 cm (the issue's far bands), C^1 between; the
   gradient is (1 - b) g_B + b g_far + (f_far - f_B) grad b.
 
@@ -51,16 +54,14 @@ from .model import Normalisation
 if TYPE_CHECKING:
     from .robot import RobotRdf
 
-__all__ = ["D0", "D1", "R_IN", "FarField", "FarFieldPairs", "blend", "build_far_field",
+__all__ = ["D0", "D1", "R_MIN", "FarField", "FarFieldPairs", "blend", "build_far_field",
            "load_or_build"]
 
-R_IN = 0.08  # the tables start at this normalised radius (the blend fades in over W_IN)
-R0 = 0.05  # radial coordinate t = log(r - R0)
-W_IN = 0.03
+R_MIN = 0.005  # the tables' smallest normalised radius (radial coordinate t = log r)
 D0 = 0.015  # [m] the fit alone within D0 of the surface
 D1 = 0.015  # [m] blending width: the table alone beyond D0 + D1
 REACH = 0.6  # [m] the table reaches this far beyond the ball; radial extension beyond
-VERSION = 3  # of the tables' layout (part of the cache file name)
+VERSION = 4  # of the tables' layout (part of the cache file name)
 
 
 @dataclass
@@ -79,10 +80,10 @@ class FarField:
         return int(self.values.shape[1])
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """f/s (K,) and gradient (K, 3) at normalised points x (K, 3) with |x| >= R_IN."""
-        r = np.linalg.norm(x, axis=1)
+        """f/s (K,) and gradient (K, 3) at normalised points x (K, 3)."""
+        r = np.maximum(np.linalg.norm(x, axis=1), 1e-300)
         n = x / r[:, None]
-        rc = np.minimum(r, self.r_max)
+        rc = np.clip(r, R_MIN, self.r_max)
         a = np.argmax(np.abs(n), axis=1)
         k = len(x)
         rows = np.arange(k)
@@ -93,7 +94,7 @@ class FarField:
         g1 = self.grid - 1
         fu = np.clip((n[rows, b] * inv + 1.0) * 0.5 * g1, 0.0, g1)
         fv = np.clip((n[rows, c] * inv + 1.0) * 0.5 * g1, 0.0, g1)
-        tt = np.log(np.maximum(rc - R0, 1e-12))
+        tt = np.log(rc)
         dt = self.t[1] - self.t[0]
         ft = np.clip((tt - self.t[0]) / dt, 0.0, len(self.t) - 1.0)
         iu = np.minimum(fu.astype(int), g1 - 1)
@@ -111,7 +112,7 @@ class FarField:
                     idx = (face, iu + du, iv + dv, it + dz)
                     val += w * self.values[idx]
                     grad += w[:, None] * self.grads[idx]
-        return val + (r - rc), grad
+        return val + np.maximum(r - self.r_max, 0.0), grad
 
 
 def _directions(g: int) -> np.ndarray:
@@ -129,14 +130,14 @@ def _directions(g: int) -> np.ndarray:
 
 
 def build_far_field(mesh: trimesh.Trimesh, norm: Normalisation, grid: int = 25,
-                    radii: int = 48, reach: float = REACH, sdf: MeshSdf | None = None
+                    radii: int = 64, reach: float = REACH, sdf: MeshSdf | None = None
                     ) -> FarField:
     """The shell tables of ``mesh`` (its own frame, metres) for normalisation ``norm``:
     6 G^2 R exact distance queries (~25 us each with libigl)."""
     sdf = sdf or MeshSdf(mesh)
     r_max = 1.0 + reach / norm.scale
-    t = np.linspace(np.log(R_IN - R0), np.log(r_max - R0), radii)
-    r = R0 + np.exp(t)
+    t = np.linspace(np.log(R_MIN), np.log(r_max), radii)
+    r = np.exp(t)
     dirs = _directions(grid)
     x = dirs[..., None, :] * r[:, None]  # (6, G, G, R, 3)
     p = norm.center + norm.scale * x.reshape(-1, 3)
@@ -157,26 +158,23 @@ def blend(r: np.ndarray, x: np.ndarray, v_fit: np.ndarray, g_fit: np.ndarray,
           v_far: np.ndarray, g_far: np.ndarray, scale: np.ndarray | float
           ) -> tuple[np.ndarray, np.ndarray]:
     """The blended value (K,) and gradient (K, 3) (see the module docstring), normalised
-    units, at normalised points x (K, 3), |x| = r (K,) >= R_IN, from the fit's and the far
-    field's values and gradients; ``scale`` s [m] (K,) or scalar."""
-    bd, dbd = _smooth((v_far * scale - D0) / D1)
-    br, dbr = _smooth((r - R_IN) / W_IN)
-    b = bd * br
-    grad_b = ((dbd * br * scale / D1)[:, None] * g_far
-              + (bd * dbr / (W_IN * r))[:, None] * x)
+    units, at normalised points x (K, 3), |x| = r (K,), from the fit's and the far field's
+    values and gradients; ``scale`` s [m] (K,) or scalar."""
+    b, db = _smooth((v_far * scale - D0) / D1)
+    grad_b = (db * scale / D1)[:, None] * g_far
     dv = v_far - v_fit
     return v_fit + b * dv, g_fit + b[:, None] * (g_far - g_fit) + dv[:, None] * grad_b
 
 
 def load_or_build(mesh: trimesh.Trimesh, norm: Normalisation, key: str, folder: Path | None,
-                  grid: int = 25, radii: int = 48) -> FarField:
+                  grid: int = 25, radii: int = 64) -> FarField:
     """The far field of a mesh, cached as ``<folder>/farfield_v<VERSION>_<tag>_G<grid>_R<radii>
     .npz`` (``tag``: a hash of ``key``, the repaired mesh's hash, the normalisation and the
     layout constants; folder None: not cached)."""
     import hashlib
 
     tag = hashlib.sha256(f"{key}|{np.round(norm.center, 12).tolist()}|{norm.scale:.12g}|"
-                         f"{REACH}|{R_IN}|{R0}".encode()).hexdigest()[:20]
+                         f"{REACH}|{R_MIN}".encode()).hexdigest()[:20]
     name = f"farfield_v{VERSION}_{tag}_G{grid}_R{radii}.npz"
     path = None if folder is None else Path(folder) / name
     if path is not None and path.exists():
@@ -213,8 +211,7 @@ class FarFieldPairs(PairEvaluator):
                  ) -> tuple[np.ndarray, np.ndarray]:
         if r2 is None:
             r2 = x[0] * x[0] + x[1] * x[1] + x[2] * x[2]
-        out = np.flatnonzero(r2 > R_IN * R_IN)
-        return out, np.sqrt(r2[out])
+        return np.arange(len(r2)), np.sqrt(r2)
 
     def _far(self, link: np.ndarray, xo: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Far-field values (K,), gradients (K, 3) and a has-table mask (K,) at the outside
@@ -259,7 +256,7 @@ class FarFieldMixin:
     """The far-field methods of :class:`~.robot.RobotRdf` (``far_fields``: {mesh index:
     FarField}; ``weights``, ``_sdfs``, ``projection``, ``tau`` of the robot)."""
 
-    def with_far_field(self, grid: int = 25, radii: int = 48,
+    def with_far_field(self, grid: int = 25, radii: int = 64,
                        cache: str | Path | None | bool = True) -> RobotRdf:
         """A copy whose link fields blend, beyond the training ball, into the exact far
         field of :mod:`.farfield` (the exact mesh distance on a spherical shell grid of
@@ -292,7 +289,7 @@ class FarFieldMixin:
         norm = self.weights.meshes[i].model.normalisation
         x = (p_M - norm.center) / norm.scale
         r = np.linalg.norm(x, axis=1)
-        out = r > R_IN
+        out = np.ones(len(r), bool)
         if out.any():
             vf, gf = ff.evaluate(x[out])
             vb, gb = blend(r[out], x[out], d[out] / norm.scale, g[out], vf, gf, norm.scale)
