@@ -22,7 +22,10 @@ from ura.systems.cells.harness_exec import TRANSFER_TIME, build_schedule
 from ura.systems.cells.harness_plan import INDICATOR_STOP, PULL_SPEED, TRACK_LENGTH, plan_harness
 from ura.systems.cells.harness_world import (
     F_GUIDE,
+    FIN_ENGAGE,
+    FIN_PASS,
     K_TACTILE,
+    PAD_SHEAR,
     SLIP_FORCE,
     fin_force,
 )
@@ -39,18 +42,90 @@ def _run(**app: object) -> tuple[dict, object, dict]:
     return built.metrics(data), built, data
 
 
-def test_fin_model_locks_under_the_threshold_and_stops_over_it() -> None:
-    """Both holders' fins peak under the 0.2 mm indicator (no false stop); the cage's end stop
-    passes it well before the 30 N slip limit."""
-    for fin in (15.0, 11.0):
-        s = np.linspace(0.0, TRACK_LENGTH + 0.01, 4001)
+def test_tactile_stiffness_is_the_pad_shear_model_of_the_connector_bench() -> None:
+    """K_TACTILE is derived, not chosen: 2 k_shear of PadShearModel with the connector_pull
+    scenario's own inputs (the same pad, plug and clamp); 61.8 N/mm, 0.2 mm at 12.4 N."""
+    from ura.diagrams.tactile.apps import _connector_checks
+
+    scenario = load_scenario("connector_pull")
+    bench = _connector_checks(scenario, scenario.app, 2.0e-3)  # what connector_pull builds
+    assert PAD_SHEAR == bench  # the same inputs (dataclass fields)
+    assert K_TACTILE == pytest.approx(2.0 * bench.stiffness(), rel=1e-12)
+    assert INDICATOR_STOP * K_TACTILE == pytest.approx(bench.predicted_stop_force(
+        INDICATOR_STOP), rel=1e-12)
+    assert 60e3 < K_TACTILE < 64e3  # [N/m]: the documented 61.8 N/mm
+
+
+def test_fin_model_predicts_which_holder_locks() -> None:
+    """With the derived K the 10/11-pin fins (1 + 11 N) peak under the 0.2 mm indicator (no
+    false stop) and the end stop passes it before the 30 N slip limit; the 6-pin fins (1 + 15
+    N) pass it inside the fins: that pull stops before the connector locks (the prediction)."""
+    s = np.linspace(0.0, TRACK_LENGTH + 0.01, 4001)
+    for fin, locks in ((11.0, True), (15.0, False)):
         F = np.array([fin_force(v, fin) for v in s])
         before_end = s < TRACK_LENGTH
         assert F[before_end].max() == pytest.approx(F_GUIDE + fin, rel=0.01)
-        assert F[before_end].max() / K_TACTILE < INDICATOR_STOP
         s_stop = s[np.argmax(F / K_TACTILE > INDICATOR_STOP)]
-        assert TRACK_LENGTH < s_stop < TRACK_LENGTH + 0.002
+        assert (s_stop > TRACK_LENGTH) == locks
+        if locks:
+            assert TRACK_LENGTH < s_stop < TRACK_LENGTH + 0.002
         assert fin_force(s_stop, fin) < SLIP_FORCE
+
+
+def _stopped_pull(k_tactile: float, op: int) -> tuple[bool, float, float]:
+    """The pull of insert ``op`` against HarnessWorld alone, stopped (held) as the executor
+    does when the indicator passes 0.2 mm: (locked, force at the stop [N], depth [m])."""
+    from ura.systems.cells.harness_world import HarnessWorld
+
+    cfg = load_harness_config(EXAMPLE)
+    plans = plan_harness(cfg)
+    plan = plans[op]
+    info = plan.info
+    frames = {c: cfg.bench.matrix() @ f.matrix() for c, f in cfg.clips.items()}
+    world = HarnessWorld(cfg, plans, frames, period=0.01, k_tactile=k_tactile)
+    ctx = world.CreateDefaultContext()
+    sim = Simulator(world, ctx)
+    world.GetInputPort("auxiliary.tcp").FixValue(ctx, np.zeros(3))
+    start = plan.trajectory.evaluate(np.array([info["pull_start_s"]])).p[0]
+    d = np.asarray(info["pull_direction"])
+    # from 2 mm before the fins engage (the guides' 1 N only before), 0.04 mm steps
+    depths = np.arange(TRACK_LENGTH - 0.008, TRACK_LENGTH + 0.004, 4e-5)
+    taus = info["pull_start_s"] + depths / PULL_SPEED
+    for k, (depth, tau) in enumerate(zip(depths, taus, strict=True)):
+        world.GetInputPort("manipulation.tcp").FixValue(ctx, start + depth * d)
+        world.GetInputPort("active").FixValue(ctx, np.array([float(op), -1.0, tau]))
+        sim.AdvanceTo(0.01 * (k + 1))
+        if world.GetOutputPort("indicator").Eval(ctx)[0] > INDICATOR_STOP:
+            break
+    st = world.layout.insert(ctx.get_discrete_state(0).get_value(),
+                             world.layout.inserts.index(op))
+    return bool(st[3] > 0.5), float(st[1]), float(st[0])
+
+
+def test_tactile_stiffness_sweep_predicts_when_the_6_pin_pull_locks() -> None:
+    """K over the thesis's band (75-100 N/mm: 0.2 mm ~ 15-20 N): the 6-pin pull stops before
+    locking for K < (F_g + 15 N) / 0.2 mm = 80 N/mm, locks above; the derived K (61.8 N/mm)
+    stops it at ~12.4 N before locking, and still locks the 11-pin holder (1 + 11 N)."""
+    sweep = {}
+    for k_mm in np.arange(75.0, 100.1, 2.5):
+        sweep[float(k_mm)] = _stopped_pull(k_mm * 1e3, 0)
+    print("\nK [N/mm] -> (locked, force at stop [N], depth [mm]) of the 6-pin pull:")
+    for k_mm, (locked, F, depth) in sweep.items():
+        print(f"  {k_mm:6.1f}  {locked!s:5}  {F:6.2f}  {1e3 * depth:6.2f}")
+    unlocked = [k for k, v in sweep.items() if not v[0]]
+    locked = [k for k, v in sweep.items() if v[0]]
+    assert unlocked == [75.0, 77.5]  # stops inside the fins (force rising to 16 N)
+    assert locked and min(locked) <= 82.5 and all(k > max(unlocked) for k in locked)
+    for k_mm in unlocked:  # it stopped at the threshold's force, inside the fins
+        F = sweep[k_mm][1]
+        # within one 0.04 mm step of the fins' 3.75 N/mm ramp over the threshold's force
+        assert k_mm * 1e3 * INDICATOR_STOP < F < k_mm * 1e3 * INDICATOR_STOP + 0.16
+        assert sweep[k_mm][2] < TRACK_LENGTH
+    for k_mm in locked:  # through the fins, stopped on the end stop under the slip limit
+        assert sweep[k_mm][2] > TRACK_LENGTH and sweep[k_mm][1] < SLIP_FORCE
+    locked6, F6, _ = _stopped_pull(K_TACTILE, 0)
+    assert not locked6 and F6 == pytest.approx(INDICATOR_STOP * K_TACTILE, abs=0.16)
+    assert _stopped_pull(K_TACTILE, 4)[0]  # op 4: insert B11 into the 10/11-pin holder
 
 
 def test_schedule_parks_one_arm_while_the_other_works() -> None:
@@ -79,20 +154,27 @@ def test_schedule_parks_one_arm_while_the_other_works() -> None:
 
 def test_subset_with_a_caught_wire_is_inspected_and_re_pushed() -> None:
     """C2's retention tab catches the routed wires: the first inspection fails C2 only, the
-    corrective push seats them, the final inspection passes every clip."""
+    corrective push seats them, the final inspection passes every clip. The 6-pin pull stops
+    on the indicator inside the fins, before locking, as the derived K predicts (12.4 N < 16
+    N): that insert is reported failed and the run not completed."""
     m, app, data = _run(max_operations=4, unseated_clips=["C2"], max_corrections=1)
     ops = {o["index"]: o for o in m["operations"]}
     assert [o["op"] for o in m["operations"]] == ["insert", "route", "push", "tape"]
-    assert all(o["outcome"] == "ok" for o in ops.values()), ops
+    assert all(o["outcome"] == "ok" for k, o in ops.items() if k > 0), ops
     ins = ops[0]
     assert ins["stopped_on_indicator"]
-    # stopped on the end stop: over the 0.2 mm force, under the slip limit; the overshoot is
-    # the arm's lag behind its command at the pull speed (5 mm/s)
-    assert INDICATOR_STOP * K_TACTILE < ins["peak_force_N"] < SLIP_FORCE
-    assert TRACK_LENGTH * 1e3 < ins["pull_depth_mm"] < TRACK_LENGTH * 1e3 + 1.5
+    assert ins["outcome"].startswith("failed: not locked"), ins
+    # stopped inside the fins: over the 0.2 mm force, under the fins' 1 + 15 N; the overshoot
+    # is the arm's lag behind its command at the pull speed (5 mm/s)
+    assert INDICATOR_STOP * K_TACTILE < ins["peak_force_N"] < F_GUIDE + 15.0
+    assert (TRACK_LENGTH - FIN_ENGAGE) * 1e3 < ins["pull_depth_mm"] < (TRACK_LENGTH
+                                                                        - FIN_PASS) * 1e3
+    assert m["tactile_indicator"]["stop_force_N"] == pytest.approx(
+        INDICATOR_STOP * K_TACTILE, abs=0.01)
     stop = data["pull_stops"][-1][0]
     pull_start = app.extras["plans"][0].info["pull_start_s"]
-    assert (stop - pull_start) * PULL_SPEED == pytest.approx(TRACK_LENGTH, abs=1.5e-3)
+    assert (stop - pull_start) * PULL_SPEED == pytest.approx(ins["pull_depth_mm"] * 1e-3,
+                                                             abs=1.5e-3)
     clips = ops[1]["clips"]
     assert clips["C1"]["status"] == "seated" and clips["C3"]["status"] == "seated"
     assert clips["C2"]["status"] == "on_tab"
@@ -105,7 +187,8 @@ def test_subset_with_a_caught_wire_is_inspected_and_re_pushed() -> None:
     assert insp["C2"]["first"] < 0.5 and insp["C1"]["first"] > 0.9 and insp["C3"]["first"] > 0.9
     assert m["corrective_pushes"] == ["C2"]
     assert all(v["final"] > 0.9 for v in insp.values()), insp
-    assert m["completed"] and m["clips_failed_final"] == []
+    assert m["clips_failed_final"] == []
+    assert not m["completed"]  # the 6-pin connector is not locked
 
 
 def test_a_short_run_is_not_completed_and_bad_keys_are_named() -> None:
@@ -156,11 +239,15 @@ def test_runs_on_the_hardware_station_against_emulated_ur5s() -> None:
 
 @pytest.mark.slow
 def test_whole_example_harness_completes() -> None:
+    """Every operation ok but the 6-pin insert, which the derived tactile K predicts to stop
+    before locking (test_tactile_stiffness_sweep_predicts_when_the_6_pin_pull_locks)."""
     m, _, _ = _run()
     assert len(m["operations"]) == 12
     bad = [o for o in m["operations"] if o["outcome"] != "ok"]
-    assert not bad, bad
-    assert m["corrective_pushes"] == [] and m["completed"]
+    assert [(o["op"], o["branch"]) for o in bad] == [("insert", "B6")], bad
+    assert bad[0]["outcome"].startswith("failed: not locked")
+    assert m["corrective_pushes"] == [] and m["clips_failed_final"] == []
+    assert not m["completed"]
 
 
 def _world_run(tcp_path, active, unseated=()):

@@ -11,7 +11,6 @@ import numpy as np
 
 from ura.systems.cells.harness_plan import INDICATOR_STOP, PUSH_DEPTH
 from ura.systems.cells.harness_world import (
-    K_TACTILE,
     MISSED,
     ON_TAB,
     PUSH_TOL,
@@ -39,10 +38,10 @@ def _tracking(data: Logs, arm: str, window: tuple[float, float]) -> float:
     return float(e.max())
 
 
-def _insert(L, x, stops, k: int) -> dict[str, Any]:
+def _insert(L, x, stops, k: int, k_tactile: float) -> dict[str, Any]:
     s, _, peak, locked, slipped = L.insert(x, L.inserts.index(k))
     out = {"pull_depth_mm": round(1e3 * s, 3), "peak_force_N": round(float(peak), 2),
-           "peak_indicator_mm": round(1e3 * peak / K_TACTILE, 4),
+           "peak_indicator_mm": round(1e3 * peak / k_tactile, 4),
            "stopped_on_indicator": bool(np.isfinite(stops[k]))}
     if slipped > 0.5:
         out["outcome"] = f"failed: the grasp slipped (force over {SLIP_FORCE:.0f} N)"
@@ -83,7 +82,13 @@ def harness_metrics(app: AppDiagram, data: Logs) -> dict[str, Any]:
     L = world.layout
     x, stops = _last(data, "world"), _last(data, "pull_stops")
     out: dict[str, Any] = {"config": ex["config"].source, "operations_run": len(plans),
-                           "schedule_s": round(sched.t_final, 2)}
+                           "schedule_s": round(sched.t_final, 2),
+                           "tactile_indicator": {
+                               "k_N_per_mm": round(world.k_tactile * 1e-3, 2),
+                               "stop_force_N": round(world.k_tactile * INDICATOR_STOP, 2),
+                               "source": "2 k_shear of PadShearModel with the connector_pull "
+                                         "bench's pad inputs (a prediction, not fitted); the "
+                                         "indicator is the modelled force / k, not a sensor"}}
     if x.size == 0:
         return out
     ops = []
@@ -99,7 +104,7 @@ def harness_metrics(app: AppDiagram, data: Logs) -> dict[str, Any]:
                               f"run at {t_end:.1f} s)")
         elif p.op.op == "insert":
             rec.update({"branch": p.op.branch, "holder": p.info["holder"]})
-            rec.update(_insert(L, x, stops, p.index))
+            rec.update(_insert(L, x, stops, p.index, world.k_tactile))
         elif p.op.op == "route":
             rec["branch"] = p.op.branch
             # the wires as the route left them (a later push may seat them)
@@ -197,7 +202,7 @@ def plot_harness(app: AppDiagram, path: Path, data: Logs, title: str) -> Path:
     ax.legend(fontsize=7, loc="lower left")
     ax.set_title(title)
     axf.plot(t, data["force"][:, 0], label="force on the grasped wires")
-    axf.axhline(INDICATOR_STOP * K_TACTILE, color="r", ls="--",
+    axf.axhline(INDICATOR_STOP * ex["world"].k_tactile, color="r", ls="--",
                 label=f"indicator {INDICATOR_STOP * 1e3:.1f} mm")
     axf.set_xlabel("time [s]")
     axf.set_ylabel("force [N]")

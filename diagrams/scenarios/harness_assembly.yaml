@@ -8,6 +8,9 @@
 # and inspected again. q0: each arm parked, tool down, clear of the other (IK: ur5_manip's TCP
 # at [0.45, 0.12, 0.25], ur5_aux's at [0.62, -0.45, 0.25]); an arm returns there before the other
 # one works (the arms' links collide otherwise).
+# PREDICTION: the indicator's stiffness is the pad shear model's (61.8 N/mm, 0.2 mm at 12.4 N,
+# ura.systems.cells.harness_world.K_TACTILE): the 10/11-pin holders lock, the 6-pin pull (fins
+# 1 + 15 N) stops inside the fins, before locking (its insert is reported failed).
 # `ura sim harness_assembly --json`: per operation `outcome` ("ok" / "failed: reason"),
 # `completed`, the inspections and the corrective pushes.
 name: harness_assembly

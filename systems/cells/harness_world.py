@@ -15,10 +15,17 @@ arms' measured TCPs do, and nothing of them acts back on the plant:
   with s_e = the track length, F_fin the holder's FEA fin force (~15 N 6-pin, ~11 N 10/11-pin),
   F_g the guides' friction. The connector is locked once s passed s_e - FIN_PASS (the teeth
   are behind the fins). The tactile indicator (Eq. 1.4, the shear centroid displacement) is
-  modelled as F / K_TACTILE with K_TACTILE = 17.5 N / 0.2 mm (the thesis: the 0.2 mm threshold
-  corresponds to 15-20 N, Fig. 1.11c): the fins' peak stays under the threshold, the end stop
-  passes it. Above ``SLIP_FORCE`` (30 N, the thesis's slipping limit) the grasp slips and the
-  connector stays where it was.
+  modelled as the pads' surface shift F / K_TACTILE, K_TACTILE = 2 k_shear of the project's
+  pad shear model (:class:`~ura.systems.tactile.connector.PadShearModel`, the two pads in
+  parallel) with the connector_pull bench's inputs (``PAD_SHEAR``: the Hand-E 5x5 pad's 3 mm
+  silicone layer, E = 2 MPa, nu = 0.47, a R = 2 mm plug over 12 mm, 15 N clamp): 61.8 N/mm,
+  the threshold 0.2 mm at 12.4 N (the connector_pull scenario stops at 12.2 N). Nothing of the
+  thesis's 15-20 N goes in, so whether a holder locks is a PREDICTION: the 10/11-pin fins (1 +
+  11 N) stay under the threshold and lock; the 6-pin fins (1 + 15 N) pass it first: the pull
+  stops at ~12.4 N before the teeth are through (not locked). The thesis's 15-20 N would need
+  75-100 N/mm (tests sweep it: it locks for K >= (F_g + F_fin) / 0.2 mm = 80 N/mm). Above
+  ``SLIP_FORCE`` (30 N, the thesis's slipping limit) the grasp slips and the connector stays
+  where it was.
 * **Wires at the clips** (Fig. 1.8c): for every (route, clip) pass the TCP's crossing of the
   clip's y-z plane (clip frame) is recorded; the wire bundle (diameter d sqrt(n) of its n wires)
   is captured by the V-entry when |y| <= entry/2 - r and z <= ENTRY_TOP, and pulled past the
@@ -48,6 +55,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.systems.framework import BasicVector, Context, DiscreteValues, LeafSystem
 
+from ura.models.hande import TACTILE_PADS
+from ura.systems.tactile.connector import PadShearModel
+
 from .harness_config import HarnessConfig
 from .harness_inspect import ClipCompartment, GeometricClipCheck, inspect_clips, synthetic_cloud
 from .harness_model import board_extent
@@ -57,7 +67,15 @@ F_GUIDE = 1.0  # [N] friction of the guiding elements (assumed)
 FIN_ENGAGE = 0.006  # [m] before the track's end where the fins start to deflect (assumed)
 FIN_PASS = 0.002  # [m] before the end where the teeth pass the fins: locked (assumed)
 K_STOP = 20e3  # [N/m] the cage's end stop with the wires' and grasp's compliance (assumed)
-K_TACTILE = 17.5 / 0.2e-3  # [N/m] force per indicator displacement (Fig. 1.11c: 0.2 mm ~ 17.5 N)
+#: The connector grasp's pad shear model: the connector_pull bench's inputs (ura.diagrams.
+#: scenario_tactile.TactileSpec defaults, diagrams/tactile/apps.py: Hand-E 5x5 pad, plug R = 2 mm,
+#: plug length 12 mm capped at the pad, 15 N clamp; tests check they agree).
+PAD_SHEAR = PadShearModel(E=2.0e6, nu=0.47, thickness=TACTILE_PADS["5x5"].thickness,
+                          pad_size=TACTILE_PADS["5x5"].size,
+                          contact_length=min(0.012, TACTILE_PADS["5x5"].size[1]), radius=2.0e-3,
+                          clamp_force=15.0)
+#: [N/m] pull force per indicator displacement: both pads' shear stiffness (61.8 N/mm)
+K_TACTILE = 2.0 * PAD_SHEAR.stiffness()
 SLIP_FORCE = 30.0  # [N] (Sec. 1.2.5)
 ENTRY_TOP = 0.008  # [m] height of the V-entry above the tab
 SEAT_PULL = 0.002  # [m] TCP height above the tab up to which the tension seats the wires
@@ -143,9 +161,11 @@ class HarnessWorld(LeafSystem):
 
     def __init__(self, cfg: HarnessConfig, plans: list[PlannedOp], clip_frames: dict,
                  period: float, unseated_clips: tuple[str, ...] = (),
-                 compartment: ClipCompartment | None = None) -> None:
+                 compartment: ClipCompartment | None = None, k_tactile: float = K_TACTILE,
+                 ) -> None:
         super().__init__()
         self.cfg, self.plans = cfg, plans
+        self.k_tactile = float(k_tactile)  # [N/m] (a parameter, not state)
         self.c = compartment or ClipCompartment()
         self.frames = clip_frames
         self.unseated = set(unseated_clips)
@@ -174,7 +194,7 @@ class HarnessWorld(LeafSystem):
 
     def _indicator(self, c: Context, out: BasicVector) -> None:
         out.SetFromVector([self._current_force(c.get_discrete_state(self._x).get_value())
-                           / K_TACTILE])
+                           / self.k_tactile])
 
     def _update(self, c: Context, xd: DiscreteValues) -> None:
         x = c.get_discrete_state(self._x).get_value().copy()
@@ -346,5 +366,5 @@ class HarnessInspector(LeafSystem):
         xd.set_value(self._x, x)
 
 
-__all__ = ["K_TACTILE", "SLIP_FORCE", "HarnessInspector", "HarnessWorld", "Pass", "fin_force",
-           "passes_of", "wire_polylines"]
+__all__ = ["K_TACTILE", "PAD_SHEAR", "SLIP_FORCE", "HarnessInspector", "HarnessWorld", "Pass",
+           "fin_force", "passes_of", "wire_polylines"]
