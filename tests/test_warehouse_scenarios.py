@@ -174,12 +174,16 @@ def test_gripper_inverted_kinematics_and_grip_detection():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["warehouse_fill", "warehouse_unload"])
 def test_full_sample(name: str):
-    m, _, _ = _run(name, 22)
+    # the fill's retries (10 retention failures with seed 0) take ~25 s more
+    m, _, _ = _run(name, 22, extra_s=25.0 if name == "warehouse_fill" else 0.0)
     assert m["completed"], m
     if name == "warehouse_unload":
         assert m["unload_order_matches_wiring_order"] is True
+        assert m["delivered_order"] == list(range(22))  # the CSV order
     else:
         assert m["cables_placed"] + m["cables_rejected"] == 22
+        assert m["retention_failures_detected"] == m["tab_yield_events"] >= 1, m
+        assert m["cables_not_retained"] == 0, m
 
 
 def test_fill_runs_on_the_hardware_station_against_an_emulated_ur5():
