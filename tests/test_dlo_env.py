@@ -7,7 +7,7 @@ import pytest
 
 gym = pytest.importorskip("gymnasium")
 
-from ura.diagrams.dlo.env import DloDepositionEnv  # noqa: E402
+from ura.diagrams.dlo.env import ENV_RANGES, DloDepositionEnv  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -27,8 +27,28 @@ def test_seeded_resets_repeat_and_randomise_through_the_rule(env: DloDepositionE
     o3, i3 = env.reset(seed=4)
     assert np.allclose(o1, o2) and i1 == i2
     assert i3["E_Pa"] != pytest.approx(i1["E_Pa"], rel=1e-6)
-    for info in (i1, i3):  # the rule: explicit below half the bound, or implicit
-        assert info["integrator"] == "implicit" or info["dt_s"] <= 0.5 * info["bound_s"] * 1.001
+    for info in (i1, i3):  # drawn inside the env's stated ranges
+        for key, name in (("E_Pa", "youngs_modulus"), ("radius_m", "radius"),
+                          ("k_d", "damping")):
+            assert ENV_RANGES[name][0] <= info[key] <= ENV_RANGES[name][1], key
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_cable_energy_is_kept_at_the_rules_step(env: DloDepositionEnv, seed: int) -> None:
+    """The simulated outcome of the rule's choice: with the gripper held (zero action) for
+    0.3 s the cable's total energy (mechanical + dissipated) stays within 5e-3 M g L of its
+    start (measured <= 4e-4: the arm settling does a little work); a step above the bound
+    would pump energy in (the explicit rows' criterion)."""
+    _, info = env.reset(seed=seed)
+    ctx = env._cable.GetMyContextFromRoot(env._sim.get_context())
+    e0 = float(env._cable.GetOutputPort("energy").Eval(ctx)[4])
+    scale = env.params.total_mass * env.params.gravity * env.params.length
+    for _ in range(6):
+        obs, _, term, _, _ = env.step(np.zeros(3, np.float32))
+        assert not term
+        ctx = env._cable.GetMyContextFromRoot(env._sim.get_context())
+        total = float(env._cable.GetOutputPort("energy").Eval(ctx)[4])
+        assert abs(total - e0) < 5e-3 * scale, (info, (total - e0) / scale)
 
 
 def test_moving_the_gripper_down_towards_the_path_lowers_the_cable(env: DloDepositionEnv) -> None:

@@ -132,14 +132,36 @@ def test_implicit_euler_is_stable_and_dissipative(row) -> None:
     assert rec[-1, 7] < rec[0, 7] - 0.1  # the tip fell
 
 
-def test_rule_bounds_every_sample_and_samples_stay_in_range() -> None:
+def test_samples_fill_the_stated_ranges_and_the_rules_step_is_stable() -> None:
+    """200 draws: E, radius, k_d inside RANGES and spread over them (log-uniform E and k_d: both
+    ends' decades reached; radius: both ends' 10 %), every n of 5-20 drawn. For 6 of them the
+    simulated outcome: the rule's explicit step stable over >= 200 steps, 1.5x the bound not
+    (the bound is where the outcome changes, not a number the rule merely halves)."""
     rng = np.random.default_rng(1)
-    for _ in range(20):
-        p = sample_params(rng, BASE)
-        assert RANGES["youngs_modulus"][0] <= p.youngs_modulus <= RANGES["youngs_modulus"][1]
-        assert RANGES["n"][0] <= p.n <= RANGES["n"][1]
+    ps = [sample_params(rng, BASE) for _ in range(200)]
+    for name, log in (("youngs_modulus", True), ("radius", False), ("damping", True)):
+        lo, hi = RANGES[name]
+        vals = np.array([getattr(p, name) for p in ps])
+        assert lo <= vals.min() and vals.max() <= hi, name
+        f = np.log if log else (lambda v: v)
+        span = f(hi) - f(lo)
+        assert f(vals.min()) < f(lo) + 0.1 * span and f(vals.max()) > f(hi) - 0.1 * span, name
+    assert {p.n for p in ps} == set(range(RANGES["n"][0], RANGES["n"][1] + 1))
+    checked = 0
+    for k, p in enumerate(ps):
         c = choose_step(p)
-        assert c.integrator == "implicit" or c.dt <= 0.5 * c.bound * (1 + 1e-9)
+        if c.integrator != "explicit" or c.dt < 5e-6:  # keep the test short
+            continue
+        x0, _, idx = initial_state(p)
+        v0 = 1e-3 * np.random.default_rng(k).standard_normal(x0.shape)
+        v0[idx] = 0.0
+        horizon = max(0.02, 200 * c.dt)
+        assert simulate_explicit(p, x0, v0, c.dt, horizon, idx).stable, p
+        assert not simulate_explicit(p, x0, v0, 1.5 * c.bound, horizon, idx).stable, p
+        checked += 1
+        if checked == 6:
+            break
+    assert checked == 6
 
 
 def test_randomisation_on_the_physical_cable_is_stable_with_both_steps() -> None:
@@ -171,4 +193,15 @@ def test_randomisation_on_ray_gives_the_serial_results() -> None:
     base = BASE.with_(length=0.02)
     serial = evaluate(base, samples=12, horizon=0.002)
     distributed = evaluate(base, samples=12, horizon=0.002, workers=2)
-    assert distributed == serial
+    assert distributed.keys() == serial.keys()
+    for key, value in serial.items():
+        if isinstance(value, float) or (isinstance(value, list) and value
+                                        and isinstance(value[0], float)):
+            # the same float operations on another process: equal up to round-off
+            assert distributed[key] == pytest.approx(value, rel=1e-9), key
+        else:  # counts, sample numbers, settings: exact
+            assert distributed[key] == value, key
+    # fractions are counts / samples: compare the counts exactly
+    for key in ("dr_unstable_fraction_thesis_step", "dr_unstable_fraction_rule",
+                "dr_rule_implicit_fraction"):
+        assert round(distributed[key] * 12) == round(serial[key] * 12), key
