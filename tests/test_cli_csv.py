@@ -23,15 +23,22 @@ def _ura(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 def test_csv_flag_feeds_the_warehouse(tmp_path: Path) -> None:
     text = sample_csv_path().read_bytes().decode("utf-8-sig").splitlines()
-    bad = text[:4] + [text[4].replace("\t1\t", "\tuno\t", 1)] + text[5:8]
     export = tmp_path / "export.csv"
-    export.write_text("\r\n".join(bad) + "\r\n", encoding="utf-8")
+    export.write_text("\r\n".join(text[:8]) + "\r\n", encoding="utf-8")
     run = _ura("sim", "warehouse_fill", "--csv", str(export), "--duration", "0.5", "--json",
                "--no-progress", cwd=tmp_path)
     assert run.returncode == 0, run.stderr[-2000:]
     m = json.loads(run.stdout)["metrics"]
-    assert m["cables_imported"] == 5
-    assert [(r["line"], r["column_name"]) for r in m["rows_rejected"]] == [(5, "Sezione")]
+    assert m["cables_imported"] == 6 and m["rows_rejected"] == []
+    # a list with a rejected row is refused (the plan follows the CSV rows; the scenario's
+    # app.allow_rejected_rows: true fills it with that slot left empty)
+    bad = text[:4] + [text[4].replace("\t1\t", "\tuno\t", 1)] + text[5:8]
+    export.write_text("\r\n".join(bad) + "\r\n", encoding="utf-8")
+    run = _ura("sim", "warehouse_fill", "--csv", str(export), "--duration", "0.5", "--json",
+               "--no-progress", cwd=tmp_path)
+    assert run.returncode == 2, run.stderr[-2000:]
+    assert "line 5, column 8 (Sezione)" in run.stderr and "allow_rejected_rows" in run.stderr
+    assert "Traceback" not in run.stderr
 
 
 def test_csv_flag_refusals(tmp_path: Path) -> None:
