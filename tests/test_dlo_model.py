@@ -64,6 +64,32 @@ def test_bending_alone_matches_the_angle_energy() -> None:
     assert np.abs(g).max() < 1e-9 * p.k_s * l0
 
 
+@pytest.mark.parametrize("gap", [0.0, 1e-13, 1e-11])
+def test_bending_force_at_and_near_a_fold_is_finite(gap: float) -> None:
+    """Three masses, the second segment folded back onto the first (beta = pi - gap; gap > 0
+    in a rotated frame so the cross product is not axis-aligned): the bending force is finite;
+    near the fold (gap > 0) it is the formula's k_b beta / |b| on the last mass (below the
+    s-threshold, where 1 / max(c, 1e-300) used to give ~1e284 N); at the exact fold (gap = 0,
+    axis-aligned: s == 0 exactly) no bending force (the direction is undefined; any s > 0,
+    even from rounding, gives the k_b pi / |b| of the near fold)."""
+    p = CableParams(n=3)
+    pa = params_arrays(p)
+    pa[1] = 0.0  # bending only
+    l0 = p.segment_length
+    rot, _ = np.linalg.qr(np.random.default_rng(0).standard_normal((3, 3)))
+    if gap == 0.0:
+        rot = np.eye(3)
+    b = 0.9 * l0 * np.array([-np.cos(gap), np.sin(gap), 0.0])
+    x = np.array([[0.0, 0.0, 0.0], [l0, 0.0, 0.0], [l0 + b[0], b[1], 0.0]]) @ rot.T
+    g = elastic_gradient(x, pa, np.zeros(0, np.int64), np.zeros((0, 3)))
+    assert np.all(np.isfinite(g))
+    assert np.abs(g.sum(axis=0)).max() < 1e-9 * p.k_b / l0  # internal: no net force
+    expected = p.k_b * (np.pi - gap) / (0.9 * l0) if gap > 0 else 0.0
+    # rounding of the rotated positions moves the fold by ~1e-17 m: s, hence the direction,
+    # is only known to ~1e-16 / gap; the magnitude k_b beta / |b| to 1e-3 is ample
+    assert np.linalg.norm(g[2]) == pytest.approx(expected, rel=1e-3, abs=1e-9 * p.k_b / l0)
+
+
 def test_forces_balance_and_dissipation_is_nonnegative() -> None:
     """Internal forces sum to zero (Newton's third law): the net force is gravity + damping;
     the dissipated power is k_d |v|^2 without contact or anchors."""

@@ -9,8 +9,9 @@ horizontal plate ``z = plate_z`` and spring-damper attachments to anchor points 
 
 Eq. 3.5 writes ``beta = arctan(|l_{i+1} x l_i| / (l_{i+1} . l_i))``; we evaluate it as
 ``atan2(|l_{i+1} x l_i|, l_{i+1} . l_i)`` (the same angle below 90 deg, continuous beyond), and its
-gradient exactly (``beta / s`` taken as ``1 / c`` at ``s -> 0``, so a straight cable has a finite,
-zero bending force).
+gradient exactly (``beta / s`` taken as ``1 / c`` at ``s -> 0`` with ``c > 0``, so a straight
+cable has a finite, zero bending force; near a fold, ``c <= 0``, ``beta / s`` itself, finite
+forces; at an exact fold, ``s == 0``, no bending force).
 
 Plate contact (a stated penalty model): each mass is a sphere of the cable's radius ``r``; at a
 penetration ``d = plate_z + r - z > 0`` the normal force is ``max(0, k_c d - c_c v_z)``
@@ -191,8 +192,17 @@ def _grad_into(x: np.ndarray, pa: np.ndarray, anchor_idx: np.ndarray, anchor_p: 
         beta = math.atan2(s, c)
         # d beta = (c ds - s dc) / |a|^2 |b|^2, ds/da = b x w / s, ds/db = w x a / s, so
         # d(k_b beta^2 / 2) = k_b [(beta / s) c (b x w, w x a) - beta s (b, a)] / den, with
-        # beta / s -> 1 / c on a straight pair (s -> 0).
-        ratio = beta / s if s > 1e-9 * math.sqrt(den) else 1.0 / max(c, 1e-300)
+        # beta / s -> 1 / c on a straight pair (s -> 0, c > 0); near a fold (c <= 0) beta -> pi
+        # and beta / s stays the formula (s > 0: the forces k_b beta / |a| are finite); at an
+        # exact fold (s == 0) the direction is undefined: no bending force (ratio 0, q = 0).
+        if s > 1e-9 * math.sqrt(den):
+            ratio = beta / s
+        elif c > 0.0:
+            ratio = 1.0 / c
+        elif s > 0.0:
+            ratio = beta / s
+        else:
+            ratio = 0.0
         p = k_b * ratio * c / den
         q = k_b * beta * s / den
         ga0 = p * (b1 * w2 - b2 * w1) - q * b0
