@@ -173,3 +173,26 @@ def test_split_clip_expects_both_sub_branches() -> None:
                             bench_xy=((0.4, 0.6), (-0.2, 0.0)),
                             rng=np.random.default_rng(0))
     assert GeometricClipCheck().probability(crop_clip(cloud, X)) > 0.5
+
+
+def test_crop_height_is_registered_on_the_clip_walls() -> None:
+    """A clip mounted 4 mm below its configured frame, its wires resting on its tab: the crop
+    at the configured pose reads them as seated; registered on the clip's wall tops, it fails
+    them; the seated case passes either way, and a clip 4 mm high with seated wires passes."""
+    from ura.systems.cells.harness_inspect import register_clip_height
+
+    c = ClipCompartment()
+    believed = {"A": CLIPS["A"]}
+    for dz, where, ok in ((-0.004, "tab", False), (-0.004, "seated", True),
+                          (0.004, "seated", True)):
+        actual = CLIPS["A"].copy()
+        actual[2, 3] += dz
+        z = D / 2 + 0.5 * c.tab_clearance if where == "tab" else -0.005
+        cloud = synthetic_cloud({"A": actual}, [_wire_through(actual, z)], [D], bench_z=0.0,
+                                bench_xy=((0.35, 0.85), (-0.2, 0.25)),
+                                rng=np.random.default_rng(3))
+        X = register_clip_height(cloud, CLIPS["A"], c)
+        assert X[2, 3] == pytest.approx(actual[2, 3], abs=3e-4)  # noise 0.2 mm, median
+        assert inspect_clips(cloud, believed)["A"].ok == ok, (dz, where)
+        if where == "tab":  # what the unregistered crop made of it
+            assert inspect_clips(cloud, believed, register=False)["A"].ok

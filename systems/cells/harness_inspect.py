@@ -24,6 +24,12 @@ coordinates to [0, 1] before feeding them to the network." Here:
   the tab: one sub-branch missed (an empty slot) or one resting on the tab fails the clip
   whatever the other pass did and in whichever order they came. No slots given: one bundle
   anywhere in the seat.
+* :func:`register_clip_height` (URA's addition): the configured clip pose is what the robot
+  believes; a clip mounted a few mm off its configured height would put the seat / tab
+  boundaries of the crop in the wrong place (measured on the example's C2 lowered 4 mm: the
+  wires resting on its tab read 1.0 in the configured crop). Before classifying, the crop's
+  height is registered on the clip's own wall tops (the median height of the cloud over the
+  side walls, within ``max_shift``); the lateral position is not registered.
 * :func:`inspect_clips`: crop + classify every clip; a clip under ``threshold`` maps to the
   local corrective action of Sec. 1.2.5 ("errors trigger local corrective actions"): a push
   of that clip (:func:`corrective_operation`).
@@ -175,15 +181,39 @@ def corrective_operation(clip: str, side: str = "left") -> Operation:
     return Operation("push", clip=clip, side=side)
 
 
+def register_clip_height(points_world: np.ndarray, X_WC: np.ndarray,
+                         compartment: ClipCompartment = ClipCompartment(),
+                         max_shift: float = 0.006) -> np.ndarray:
+    """(4, 4) X_WC moved along its z onto the clip's wall tops seen in the cloud: the median
+    clip-frame z of the points over the middle of both side walls (|x| <= length / 2), if
+    within ``max_shift`` [m] (else X_WC unchanged: no clip found there)."""
+    c = compartment
+    p = to_clip_frame(points_world, X_WC)
+    y_mid = c.width / 2 + c.wall / 2
+    sel = ((np.abs(p[:, 0]) <= c.length / 2) & (np.abs(np.abs(p[:, 1]) - y_mid) <= c.wall / 3)
+           & (np.abs(p[:, 2]) <= max_shift))
+    if np.count_nonzero(sel) < 10:
+        return X_WC
+    dz = float(np.median(p[sel, 2]))
+    X = np.array(X_WC, float, copy=True)
+    X[:3, 3] += dz * X[:3, 2]
+    return X
+
+
 def inspect_clips(points_world: np.ndarray, clip_frames: Mapping[str, np.ndarray],
                   classifiers: Mapping[str, ClipClassifier] | None = None,
-                  threshold: float = 0.5, box: CropBox = CropBox(),
+                  threshold: float = 0.5, box: CropBox = CropBox(), register: bool = True,
+                  compartment: ClipCompartment = ClipCompartment(),
                   ) -> dict[str, ClipInspection]:
-    """Crop and classify every clip of ``clip_frames`` (name -> X_WC (4, 4)); clips without a
-    classifier of their own get :class:`GeometricClipCheck`."""
+    """Crop and classify every clip of ``clip_frames`` (name -> X_WC (4, 4), the configured
+    poses); ``register``: the crop's height registered on the clip body first
+    (:func:`register_clip_height`). Clips without a classifier of their own get
+    :class:`GeometricClipCheck`."""
     default = GeometricClipCheck(crop=box)
     out = {}
     for name, X in clip_frames.items():
+        if register:
+            X = register_clip_height(points_world, X, compartment)
         crop = crop_clip(points_world, X, box)
         clf = (classifiers or {}).get(name, default)
         p = float(np.clip(clf.probability(crop), 0.0, 1.0))
@@ -264,4 +294,5 @@ def synthetic_cloud(clip_frames: Mapping[str, np.ndarray], wires: Sequence[np.nd
 
 __all__ = ["ClipClassifier", "ClipCompartment", "ClipInspection", "CropBox",
            "GeometricClipCheck", "clip_body_points", "corrective_operation", "crop_clip",
-           "inspect_clips", "synthetic_cloud", "to_clip_frame", "wire_points"]
+           "inspect_clips", "register_clip_height", "synthetic_cloud", "to_clip_frame",
+           "wire_points"]

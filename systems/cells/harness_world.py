@@ -33,7 +33,11 @@ arms' measured TCPs do, and nothing of them acts back on the plant:
   captured but not seated, it rests on the retention tab; otherwise the clip is missed.
   ``unseated_clips`` (fault injection) makes the tab catch a captured bundle there.
 * **Push** (Sec. 1.2.5): a TCP at the clip (|x| <= length/2 + 4 mm) lower than
-  -PUSH_DEPTH + PUSH_TOL seats the bundles resting on that clip's tab.
+  -PUSH_DEPTH + PUSH_TOL seats the bundles resting on that clip's tab, if the finger (half
+  width ``PUSH_FINGER_HALF``) comes down beside the clip's side walls or over its passage; a
+  finger over a side wall (a clip displaced sideways from where the robot believes it is)
+  stops on the wall's top (z = 0) and seats nothing. The side (y) of the lowest point is
+  recorded.
 * **Tape**: the auxiliary TCP's closest distance to the gun frame of each tape op.
 
 :class:`HarnessInspector` is the inspection's "camera": it DRAWS the world's stored per-pass
@@ -81,8 +85,9 @@ ENTRY_TOP = 0.008  # [m] height of the V-entry above the tab
 SEAT_PULL = 0.002  # [m] TCP height above the tab up to which the tension seats the wires
 PUSH_TOL = 0.0015  # [m]
 END_TOL = 0.001  # [m] a TCP this close to a clip's y-z plane has reached it
+PUSH_FINGER_HALF = 0.002  # [m] half width of the pushing fingertip across the clip (assumed)
 SEATED, ON_TAB, MISSED = 1.0, 2.0, 3.0
-_INS, _PASS, _CLIP = 5, 5, 2  # state entries per insert, per pass, per clip
+_INS, _PASS, _CLIP = 5, 5, 3  # state entries per insert, per pass, per clip
 
 
 def fin_force(s: float, fin: float) -> float:
@@ -137,7 +142,8 @@ class _Layout:
         return x[self.pass0 + _PASS * j:self.pass0 + _PASS * (j + 1)]
 
     def clip(self, x: np.ndarray, c: int) -> np.ndarray:
-        """[lowest TCP z at the clip, pushes that seated something] (a view)."""
+        """[lowest TCP z at the clip, pushes that seated something, the TCP's y there]
+        (a view; clip frame [m])."""
         return x[self.clip0 + _CLIP * c:self.clip0 + _CLIP * (c + 1)]
 
 
@@ -264,8 +270,13 @@ class HarnessWorld(LeafSystem):
         st = self.layout.clip(x, k)
         if abs(pc[0]) > self.c.length / 2 + 0.004:
             return
-        st[0] = min(st[0], pc[2])
-        if pc[2] <= -PUSH_DEPTH + PUSH_TOL:
+        c = self.c
+        on_wall = (c.width / 2 - PUSH_FINGER_HALF < abs(pc[1])
+                   < c.width / 2 + c.wall + PUSH_FINGER_HALF)
+        z = max(pc[2], 0.0) if on_wall else pc[2]  # a wall under the finger stops it
+        if z < st[0]:
+            st[0], st[2] = z, pc[1]
+        if z <= -PUSH_DEPTH + PUSH_TOL:
             seated = False
             for j, ps in enumerate(self.layout.passes):
                 pj = self.layout.pass_(x, j)
@@ -305,12 +316,18 @@ class HarnessInspector(LeafSystem):
     """At each inspection time (first update at or after it): the synthetic cloud of the world
     state, inspected per clip. Input ``world_state``; outputs ``failed`` (C,) of the latest
     inspection (1 = failed, only clips some route passes), ``probabilities`` (2 C,) of the
-    first and the second inspection (NaN before / for clips no route passes)."""
+    first and the second inspection (NaN before / for clips no route passes).
+
+    The cloud is drawn in the world's (actual) clip frames; the crops are taken at
+    ``crop_frames``, the configured clip frames (thesis Sec. 1.2.4: "given the known clip
+    poses"), which are what the robot believes; default: the world's."""
 
     def __init__(self, world: HarnessWorld, times: tuple[float, float], period: float,
-                 noise_std: float = 0.2e-3, seed: int = 0) -> None:
+                 noise_std: float = 0.2e-3, seed: int = 0, crop_frames: dict | None = None,
+                 ) -> None:
         super().__init__()
         self.world, self.times = world, times
+        self.crop_frames = dict(crop_frames or world.frames)
         self.noise, self.seed = noise_std, seed
         cfg = world.cfg
         lo, hi = board_extent(cfg)
@@ -344,13 +361,13 @@ class HarnessInspector(LeafSystem):
         cloud = synthetic_cloud(w.frames, lines, diams, self.bench_z, self.bench_xy,
                                 noise_std=self.noise, rng=np.random.default_rng(self.seed + k),
                                 compartment=w.c)
-        frames = {c: w.frames[c] for c, r in zip(w.layout.clips, self._routed, strict=True)
-                  if r}
+        frames = {c: self.crop_frames[c]
+                  for c, r in zip(w.layout.clips, self._routed, strict=True) if r}
         slots = {c: tuple((ps.lateral, ps.diameter) for ps in w.layout.passes if ps.clip == c)
                  for c in frames}
         res = inspect_clips(cloud, frames, {c: GeometricClipCheck(compartment=w.c,
                                                                   slots=slots[c])
-                                            for c in frames})
+                                            for c in frames}, compartment=w.c)
         return np.array([res[c].probability if c in res else np.nan for c in w.layout.clips])
 
     def _update(self, c: Context, xd: DiscreteValues) -> None:
@@ -366,5 +383,5 @@ class HarnessInspector(LeafSystem):
         xd.set_value(self._x, x)
 
 
-__all__ = ["K_TACTILE", "PAD_SHEAR", "SLIP_FORCE", "HarnessInspector", "HarnessWorld", "Pass",
-           "fin_force", "passes_of", "wire_polylines"]
+__all__ = ["K_TACTILE", "PAD_SHEAR", "PUSH_FINGER_HALF", "SLIP_FORCE", "HarnessInspector",
+           "HarnessWorld", "Pass", "fin_force", "passes_of", "wire_polylines"]
