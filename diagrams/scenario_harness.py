@@ -22,17 +22,23 @@ from pathlib import Path
 class HarnessAssembly:
     """Application ``harness_assembly``: the harness configuration planned (insert / route /
     push / tape) and executed as one diagram on two arms, then inspected per clip, failed clips
-    re-pushed and inspected again (Sec. 1.2.3-1.2.5)."""
+    re-pushed and inspected again (Sec. 1.2.3-1.2.5). The manipulation arm inserts, routes and
+    pushes; the auxiliary arm tapes and parks: it does NOT hold the harness (the issue asks for
+    a holding arm; not done). Simulation only (``BACKENDS``)."""
 
     NAME: typing.ClassVar[str] = "harness_assembly"
     BUILDER: typing.ClassVar[str] = "ura.diagrams.cells.harness:build_harness_diagram"
-    BACKENDS: typing.ClassVar[tuple[str, ...]] = ("sim", "hw")
+    # Simulation only: on the hardware station the connector pull's stop indicator would still
+    # be the modelled force / K (the harness cell has no tactile port), and the holder, wires,
+    # clips and the inspection cloud are models: ``ura hw harness_assembly`` is refused.
+    BACKENDS: typing.ClassVar[tuple[str, ...]] = ("sim",)
 
     # Harness configuration file (ura.systems.cells.harness_config); "" -> the thesis's
     # example harness. Relative paths are taken from the working directory.
     config: str = ""
-    # The manipulation arm (tactile fingers) and the auxiliary arm (taping gun): scenario
-    # robots in position control.
+    # The manipulation arm (tactile fingers: inserts, routes, pushes) and the auxiliary arm
+    # (taping gun: tapes, then parks; it does not hold the harness): scenario robots in
+    # position control.
     manipulation: str = "ur5_manip"
     auxiliary: str = "ur5_aux"
     # Operations of the sequence to run, in order; 0 -> all.
@@ -42,6 +48,10 @@ class HarnessAssembly:
     # Fault injection: clips whose retention tab catches the routed wires (they stay on the tab
     # until pushed; the inspection must find them).
     unseated_clips: list[str] = dc.field(default_factory=list)
+    # Perturbation of the WORLD, not of the plan: clip -> [dx, dy, dz] [m] (bench frame) by
+    # which the clip actually sits off its configured frame. The configuration is what the
+    # robot believes: the plan, the pushes and the inspection's crops use the configured frame.
+    world_clip_offsets: dict[str, list[float]] = dc.field(default_factory=dict)
     # Depth noise of the synthetic inspection cloud (standard deviation) [m], seeded.
     cloud_noise_std: float = 0.2e-3
     seed: int = 0
@@ -64,6 +74,10 @@ class HarnessAssembly:
                           f"{self.max_operations}")
         if self.max_corrections < 0:
             errors.append(f"app.max_corrections: must be >= 0, got {self.max_corrections}")
+        for clip, d in self.world_clip_offsets.items():
+            if len(d) != 3 or not all(abs(v) < 0.05 for v in d):
+                errors.append(f"app.world_clip_offsets.{clip}: expected [dx, dy, dz] [m], each "
+                              f"under 0.05 m, got {d}")
         if not self.cloud_noise_std >= 0:
             errors.append(f"app.cloud_noise_std: must be >= 0, got {self.cloud_noise_std}")
         return errors

@@ -86,6 +86,7 @@ def _stopped_pull(k_tactile: float, op: int) -> tuple[bool, float, float]:
     ctx = world.CreateDefaultContext()
     sim = Simulator(world, ctx)
     world.GetInputPort("auxiliary.tcp").FixValue(ctx, np.zeros(3))
+    world.GetInputPort("auxiliary.tool_z").FixValue(ctx, np.array([0.0, 0.0, -1.0]))
     start = plan.trajectory.evaluate(np.array([info["pull_start_s"]])).p[0]
     d = np.asarray(info["pull_direction"])
     # from 2 mm before the fins engage (the guides' 1 N only before), 0.04 mm steps
@@ -182,13 +183,14 @@ def test_subset_with_a_caught_wire_is_inspected_and_re_pushed() -> None:
         assert abs(c["y_mm"]) < 1.0 and abs(c["z_mm"]) < 1.0
     for o in ops.values():
         assert o["max_tracking_error_mm"] < 3.0
-    assert ops[3]["gun_frame_error_mm"] < 1.0
+    assert ops[3]["gun_frame_error_mm"] < 1.0 and ops[3]["gun_axis_error_deg"] < 3.0
     insp = m["inspection"]
     assert insp["C2"]["first"] < 0.5 and insp["C1"]["first"] > 0.9 and insp["C3"]["first"] > 0.9
     assert m["corrective_pushes"] == ["C2"]
     assert all(v["final"] > 0.9 for v in insp.values()), insp
     assert m["clips_failed_final"] == []
     assert not m["completed"]  # the 6-pin connector is not locked
+    assert "does not hold the harness" in m["aux_arm_role"]
 
 
 def test_a_short_run_is_not_completed_and_bad_keys_are_named() -> None:
@@ -209,32 +211,18 @@ def test_a_short_run_is_not_completed_and_bad_keys_are_named() -> None:
     json.dumps(m, allow_nan=False)  # strict JSON: no NaN for the ops not reached
 
 
-def test_runs_on_the_hardware_station_against_emulated_ur5s() -> None:
-    """``ura hw harness_assembly``'s diagram on the station's LCM ports (both UR5s emulated on
-    memq://; the holder, clips and inspection stay models)."""
+def test_hardware_backend_is_refused_with_the_reason() -> None:
+    """``ura hw harness_assembly`` is refused: the pull's stop indicator is modelled from the
+    world's force (no tactile port), and the holder, wires and inspection are models."""
     from pydrake.lcm import DrakeLcm
 
-    from ura.diagrams.run import wait_for_status
-    from ura.systems.hardware.station_emulation import emulators_for_station
+    from ura.diagrams.scenario import APPLICATION_BACKENDS
 
-    scenario = dc.replace(load_scenario("harness_assembly"), duration=2.5)
-    lcm = DrakeLcm("memq://")
-    built = build_application(scenario, hardware=True, lcm=lcm)
-    emulators = emulators_for_station(built.station, lcm)
-    assert set(emulators) == {"ur5_manip", "ur5_aux"}
-    for emulator in emulators.values():
-        emulator.publish_status()
-    wait_for_status(built)
-    sim = Simulator(built.diagram)
-    sim.Initialize()
-    sim.AdvanceTo(scenario.duration)
-    data = collect_logs(built, sim.get_context())
-    for emulator in emulators.values():
-        assert emulator.num_commands > 100 and not emulator.rejections
-        assert np.isfinite(emulator.q).all()
-    # the manipulation arm moved towards the first operation (transfer of 1.5 s, then down)
-    tcp = data["manipulation.tcp"]
-    assert np.linalg.norm(tcp[-1] - tcp[0]) > 0.05
+    scenario = load_scenario("harness_assembly")
+    assert APPLICATION_BACKENDS["harness_assembly"] == ("sim",)
+    with pytest.raises(ScenarioError, match="simulation only: the connector pull stops on a "
+                                            "tactile indicator that is modelled"):
+        build_application(scenario, hardware=True, lcm=DrakeLcm("memq://"))
 
 
 @pytest.mark.slow
@@ -250,17 +238,21 @@ def test_whole_example_harness_completes() -> None:
     assert not m["completed"]
 
 
-def _world_run(tcp_path, active, unseated=()):
-    """Drive HarnessWorld alone: (K, 3) manipulation TCPs with the (3,) ``active`` vector."""
+def _world_run(tcp_path, active, unseated=(), offsets=None):
+    """Drive HarnessWorld alone: (K, 3) manipulation TCPs with the (3,) ``active`` vector;
+    ``offsets``: clip -> (3,) world displacement [m] of its actual frame."""
     from ura.systems.cells.harness_world import HarnessWorld
 
     cfg = load_harness_config(EXAMPLE)
     plans = plan_harness(cfg)
     frames = {c: cfg.bench.matrix() @ f.matrix() for c, f in cfg.clips.items()}
+    for c, d in (offsets or {}).items():
+        frames[c][:3, 3] += d
     world = HarnessWorld(cfg, plans, frames, period=0.01, unseated_clips=unseated)
     ctx = world.CreateDefaultContext()
     sim = Simulator(world, ctx)
     world.GetInputPort("auxiliary.tcp").FixValue(ctx, np.zeros(3))
+    world.GetInputPort("auxiliary.tool_z").FixValue(ctx, np.array([0.0, 0.0, -1.0]))
     for k, p in enumerate(tcp_path):
         world.GetInputPort("manipulation.tcp").FixValue(ctx, p)
         world.GetInputPort("active").FixValue(ctx, active(k))
@@ -319,3 +311,94 @@ def test_world_pull_without_a_stop_locks_then_slips() -> None:
     assert SLIP_FORCE - 2.0 < peak <= SLIP_FORCE  # the last force before the slip
     assert TRACK_LENGTH < depth < TRACK_LENGTH + (SLIP_FORCE - F_GUIDE) / 20e3 + 1e-4
     assert info["fin_force_N"] == pytest.approx(15.0, abs=1e-12)  # the 6-pin holder's FEA
+
+
+def test_clip_mounted_4_mm_low_is_detected_and_its_re_push_falls_short() -> None:
+    """A realistic perturbation of the WORLD (the plan keeps the configured frame, what the
+    robot believes): C2 sits 4 mm lower than configured. The route passes 4 mm above its tab
+    -> the wires rest on it; the first inspection (crop registered on the clip's walls) fails
+    C2; the corrective push goes to the configured depth, 4 mm short of the actual tab -> the
+    final inspection still fails C2: a named outcome, the run not completed."""
+    m, _, _ = _run(max_operations=2, max_corrections=1,
+                   world_clip_offsets={"C2": [0.0, 0.0, -0.004]})
+    route = m["operations"][1]
+    assert route["clips"]["C2"]["status"] == "on_tab"
+    assert route["clips"]["C2"]["z_mm"] == pytest.approx(4.0, abs=1.0)  # TCP over the tab
+    assert route["clips"]["C1"]["status"] == "seated" == route["clips"]["C3"]["status"]
+    insp = m["inspection"]
+    assert insp["C2"]["first"] < 0.5 and insp["C1"]["first"] > 0.9 and insp["C3"]["first"] > 0.9
+    assert m["corrective_pushes"] == ["C2"]
+    push = m["corrective_push_results"]["C2"]
+    # the configured 5.3 mm below the tab is 1.3 mm below the actual one: not past it
+    assert push["outcome"].startswith("failed: the push did not pass the tab"), push
+    assert push["lowest_z_mm"] == pytest.approx(-1.3, abs=0.5)
+    assert insp["C2"]["final"] < 0.5 and m["clips_failed_final"] == ["C2"]
+    assert not m["completed"]
+
+
+def test_push_onto_a_clip_displaced_sideways_stops_on_its_wall() -> None:
+    """C1 sits 4 mm to the finger's side of its configured frame (WORLD only): the push at the
+    configured side (12 mm) comes down at 8 mm, on the clip's side wall (6-9 mm), and cannot
+    seat the wires caught on the tab; at the configured place the same push seats them."""
+    cfg = load_harness_config(EXAMPLE)
+    X = cfg.bench.matrix() @ cfg.clips["C1"].matrix()
+    plans = plan_harness(cfg)
+    push = plans[2]  # push C1, side left (+y of the clip)
+    assert push.op.clip == "C1" and push.op.side == "left"
+    route = plans[1]
+    t_r = np.arange(route.t0, route.tf, 0.01)
+    t_p = np.arange(push.t0, push.tf, 0.01)
+    path = np.vstack([route.trajectory.evaluate(t_r).p, push.trajectory.evaluate(t_p).p])
+
+    def active(k: int) -> np.ndarray:
+        return np.array([1.0, -1.0, t_r[k]]) if k < len(t_r) else np.array(
+            [2.0, -1.0, t_p[k - len(t_r)]])
+
+    for dy, seated in ((0.0, True), (0.004, False)):
+        world, x, _ = _world_run(path, active, unseated=("C1",), offsets={"C1": X[:3, 1] * dy})
+        L = world.layout
+        j = next(i for i, ps in enumerate(L.passes) if ps.clip == "C1")
+        z, _, y = L.clip(x, L.clips.index("C1"))
+        assert (L.pass_(x, j)[1] == 1.0) == seated, (dy, L.pass_(x, j))
+        assert y == pytest.approx(0.012 - dy, abs=2e-4)  # the side the finger came down at
+        if not seated:
+            assert z == pytest.approx(0.0, abs=1e-12)  # stopped on the wall's top
+
+
+def test_tape_checks_the_guns_orientation_not_only_its_place() -> None:
+    """The auxiliary TCP on the planned taping path (op 3, tape C2, x_rot 30 deg): with the
+    planned tool axis the gun is within 2 mm and 3 deg of Sigma_t x GUN_MOUNT; the same path
+    with the mount's RotX(pi) missing (tool z up) or x_rot applied the wrong way round (tilted
+    -30 deg) reaches the place but is 180 / 60 deg off: the report names it."""
+    from ura.diagrams.cells.harness_report import TAPE_ANGLE_TOL, TAPE_TOL
+    from ura.systems.cells.harness_plan import GUN_MOUNT, taping_frame
+    from ura.systems.cells.harness_world import HarnessWorld
+
+    cfg = load_harness_config(EXAMPLE)
+    plans = plan_harness(cfg)
+    plan = plans[3]
+    assert plan.op.op == "tape" and plan.op.x_rot_deg == pytest.approx(30.0, abs=1e-12)
+    T = taping_frame(cfg, plan.op)
+    C = cfg.bench.matrix() @ cfg.clips[plan.op.clip].matrix()
+    a = np.radians(30.0)
+    z_plan = T[:3, :3] @ GUN_MOUNT[:, 2]
+    variants = {"planned": z_plan, "mount RotX(pi) missing": -z_plan,
+                "x_rot the wrong way": -(np.cos(a) * C[:3, 2] + np.sin(a) * C[:3, 1])}
+    expected_deg = {"planned": 0.0, "mount RotX(pi) missing": 180.0, "x_rot the wrong way": 60.0}
+    frames = {c: cfg.bench.matrix() @ f.matrix() for c, f in cfg.clips.items()}
+    t = np.arange(plan.t0, plan.tf, 0.01)
+    path = plan.trajectory.evaluate(t).p
+    for name, z in variants.items():
+        world = HarnessWorld(cfg, plans, frames, period=0.01)
+        ctx = world.CreateDefaultContext()
+        sim = Simulator(world, ctx)
+        world.GetInputPort("manipulation.tcp").FixValue(ctx, np.zeros(3))
+        world.GetInputPort("auxiliary.tool_z").FixValue(ctx, z)
+        for k, p in enumerate(path):
+            world.GetInputPort("auxiliary.tcp").FixValue(ctx, p)
+            world.GetInputPort("active").FixValue(ctx, np.array([3.0, -1.0, t[k]]))
+            sim.AdvanceTo(0.01 * (k + 1))
+        d, ang = world.layout.tape(ctx.get_discrete_state(0).get_value(), 0)
+        assert d <= TAPE_TOL, name  # at the place in every variant
+        assert np.degrees(ang) == pytest.approx(expected_deg[name], abs=1e-6), name
+        assert (ang <= TAPE_ANGLE_TOL) == (name == "planned")

@@ -181,9 +181,16 @@ def test_taping_frame_is_clip_offset_then_rotated(example) -> None:
     T = taping_frame(example, op)
     C = example.bench.matrix() @ example.clips[op.clip].matrix()
     a = math.radians(op.x_rot_deg)
-    assert np.allclose(T[:3, 3], C[:3, 3] + op.dx * C[:3, 0] + op.dz * C[:3, 2], atol=1e-12)
+    z_t = math.cos(a) * C[:3, 2] - math.sin(a) * C[:3, 1]  # RotX(a) of the clip's z
     assert np.allclose(T[:3, 0], C[:3, 0], atol=1e-12)
-    assert np.allclose(T[:3, 2], math.cos(a) * C[:3, 2] - math.sin(a) * C[:3, 1], atol=1e-12)
+    assert np.allclose(T[:3, 2], z_t, atol=1e-12)
+    # RotX then Trans: dx along the clip's x, dz along the TILTED z: the gun stays dz from the
+    # wires' axis (the clip's x axis) and its z axis passes through it
+    assert np.allclose(T[:3, 3], C[:3, 3] + op.dx * C[:3, 0] + op.dz * z_t, atol=1e-12)
+    r = T[:3, 3] - C[:3, 3]
+    r_perp = r - (r @ C[:3, 0]) * C[:3, 0]
+    assert np.linalg.norm(r_perp) == pytest.approx(op.dz, abs=1e-12)
+    assert np.linalg.norm(np.cross(r_perp, T[:3, 2])) < 1e-12  # aimed at the wires
 
 
 @pytest.mark.parametrize(("edit", "message"), [

@@ -10,10 +10,15 @@
 
 The configuration (``app.config``) is planned by :func:`~ura.systems.cells.harness_plan.
 plan_harness`; the schedule, executor, world and inspector are in :mod:`ura.systems.cells`
-(``harness_exec``, ``harness_world``). Only the station's ports are used, so ``ura hw`` runs the
-same diagram against the hardware station (the TCP-level models then read the real arms'
-measured joints). JSON (metrics): per operation ``outcome`` ("ok" or "failed: reason") and the
-run's ``completed`` (every operation ok and every clip passing the final inspection).
+(``harness_exec``, ``harness_world``). Simulation only: the pull's stop indicator is the
+modelled force / K even with real arms (the harness station has no tactile port), and the
+holder, wires, clips and the inspection cloud are models, so ``hardware=True`` is refused
+(``HW_REFUSED``). The auxiliary arm tapes and parks; it does not hold the harness (asked for
+by the issue, not done). ``app.world_clip_offsets`` displaces clips in the WORLD only (the
+plan, pushes and inspection crops keep the configured frames: what the robot believes).
+JSON (metrics): per operation ``outcome`` ("ok" or "failed: reason"), the corrective pushes'
+results, ``aux_arm_role``, ``tactile_indicator`` and the run's ``completed`` (every operation
+ok and every clip passing the final inspection).
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ import dataclasses as dc
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from pydrake.geometry import Meshcat
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.framework import DiagramBuilder
@@ -51,6 +57,10 @@ from ..scenario import Scenario, ScenarioError
 from .harness_report import harness_metrics, plot_harness
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "models" / "cells" / "harness_example.yaml"
+HW_REFUSED = ("harness_assembly: simulation only: the connector pull stops on a tactile "
+              "indicator that is modelled from the world's force (the harness cell has no "
+              "tactile port), and the holder, wires, clips and the inspection cloud are models; "
+              "nothing of the cell but the two arms exists on hardware")
 
 
 def load_plan(spec: Any) -> tuple[HarnessConfig, list[PlannedOp], dict[str, PlannedOp]]:
@@ -64,10 +74,11 @@ def load_plan(spec: Any) -> tuple[HarnessConfig, list[PlannedOp], dict[str, Plan
                   for c in cfg.clips}
     except (HarnessConfigError, HarnessPlanError) as exc:
         raise ScenarioError(f"app.config: {exc}") from None
-    bad = sorted(set(spec.unseated_clips) - set(cfg.clips))
-    if bad:
-        raise ScenarioError(f"app.unseated_clips: {bad} are not clips; clips: "
-                            f"{sorted(cfg.clips)}")
+    for key, names in (("unseated_clips", spec.unseated_clips),
+                       ("world_clip_offsets", spec.world_clip_offsets)):
+        bad = sorted(set(names) - set(cfg.clips))
+        if bad:
+            raise ScenarioError(f"app.{key}: {bad} are not clips; clips: {sorted(cfg.clips)}")
     return cfg, plans, pushes
 
 
@@ -75,6 +86,8 @@ def build_harness_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
                           hardware: bool = False, lcm: DrakeLcm | str | None = None,
                           ) -> AppDiagram:
     """Station + executor + world + inspector + loggers (module docstring)."""
+    if hardware:
+        raise ScenarioError(HW_REFUSED)
     spec = scenario.app
     cfg, plans, pushes = load_plan(spec)
     builder = DiagramBuilder()
@@ -94,13 +107,16 @@ def build_harness_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
         start[arm] = (p, tool_quaternion(R))
     schedule = build_schedule(plans, start, pushes, spec.max_corrections)
     period = scenario.control_period
-    frames = {c: cfg.bench.matrix() @ f.matrix() for c, f in cfg.clips.items()}
+    frames = {c: cfg.bench.matrix() @ f.matrix() for c, f in cfg.clips.items()}  # believed
+    actual = {c: X.copy() for c, X in frames.items()}  # where the clips are (perturbation)
+    for c, d in spec.world_clip_offsets.items():
+        actual[c][:3, 3] += cfg.bench.rotation() @ np.asarray(d, float)
     execu = builder.AddNamedSystem("executor", HarnessExecutor(schedule, arms, q0, period))
     world = builder.AddNamedSystem("world", HarnessWorld(
-        cfg, plans, frames, period, unseated_clips=tuple(spec.unseated_clips)))
+        cfg, plans, actual, period, unseated_clips=tuple(spec.unseated_clips)))
     inspector = builder.AddNamedSystem("inspector", HarnessInspector(
         world, (schedule.t_inspect, schedule.t_final - 0.25), period,
-        noise_std=spec.cloud_noise_std, seed=spec.seed))
+        noise_std=spec.cloud_noise_std, seed=spec.seed, crop_frames=frames))
     for arm, name in names.items():
         robot = station.robot(name)
         builder.Connect(station.GetOutputPort(f"{name}.position_measured"),
@@ -109,6 +125,8 @@ def build_harness_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
                         station.GetInputPort(robot.command_port))
         builder.Connect(execu.GetOutputPort(f"{arm}.tcp_measured"),
                         world.GetInputPort(f"{arm}.tcp"))
+    builder.Connect(execu.GetOutputPort("auxiliary.tool_z_measured"),
+                    world.GetInputPort("auxiliary.tool_z"))
     builder.Connect(execu.GetOutputPort("active"), world.GetInputPort("active"))
     builder.Connect(world.GetOutputPort("indicator"), execu.GetInputPort("indicator"))
     builder.Connect(world.GetOutputPort("state"), inspector.GetInputPort("world_state"))
@@ -136,4 +154,4 @@ def build_harness_diagram(scenario: Scenario, meshcat: Meshcat | None = None,
     return app
 
 
-__all__ = ["build_harness_diagram", "load_plan"]
+__all__ = ["HW_REFUSED", "build_harness_diagram", "load_plan"]

@@ -13,6 +13,7 @@ from ura.systems.cells.harness_plan import INDICATOR_STOP, PUSH_DEPTH
 from ura.systems.cells.harness_world import (
     MISSED,
     ON_TAB,
+    PUSH_FINGER_HALF,
     PUSH_TOL,
     SEATED,
     SLIP_FORCE,
@@ -21,6 +22,7 @@ from ura.systems.cells.harness_world import (
 from ..app import AppDiagram, Logs
 
 TAPE_TOL = 0.002  # [m] the gun within 2 mm of its frame
+TAPE_ANGLE_TOL = math.radians(3.0)  # [rad] its working axis within 3 deg of the planned one
 _STATUS = {SEATED: "seated", ON_TAB: "on_tab", MISSED: "missed"}
 
 
@@ -55,6 +57,25 @@ def _insert(L, x, stops, k: int, k_tactile: float) -> dict[str, Any]:
     return out
 
 
+def _push(L, x, clip: str, c) -> dict[str, Any]:
+    """The lowest point of the pushes at ``clip`` (world = actual clip frame) and the verdict:
+    past the tab, or stopped on a side wall (the finger at the wall's y), or not deep enough."""
+    z, _, y = L.clip(x, L.clips.index(clip))
+    out: dict[str, Any] = {"lowest_z_mm": round(1e3 * z, 2) if math.isfinite(z) else None,
+                           "side_y_mm": round(1e3 * y, 2) if math.isfinite(z) else None}
+    if z <= -PUSH_DEPTH + PUSH_TOL:
+        out["outcome"] = "ok"
+    elif math.isfinite(z) and c.width / 2 - PUSH_FINGER_HALF < abs(y) < (
+            c.width / 2 + c.wall + PUSH_FINGER_HALF):
+        out["outcome"] = (f"failed: the finger came down on the clip's side wall (y "
+                          f"{1e3 * y:.1f} mm in the clip frame; the wall spans "
+                          f"{1e3 * c.width / 2:.0f}-{1e3 * (c.width / 2 + c.wall):.0f} mm)")
+    else:
+        out["outcome"] = (f"failed: the push did not pass the tab (lowest z "
+                          f"{1e3 * z:.1f} mm in the clip frame)")
+    return out
+
+
 def _route(L, x, k: int) -> dict[str, Any]:
     clips, reasons = {}, []
     for j, ps in enumerate(L.passes):
@@ -83,6 +104,9 @@ def harness_metrics(app: AppDiagram, data: Logs) -> dict[str, Any]:
     x, stops = _last(data, "world"), _last(data, "pull_stops")
     out: dict[str, Any] = {"config": ex["config"].source, "operations_run": len(plans),
                            "schedule_s": round(sched.t_final, 2),
+                           "aux_arm_role": "tapes (the spot-taping gun at each tape operation) "
+                                           "and parks; it does not hold the harness (asked "
+                                           "for by the issue: not done)",
                            "tactile_indicator": {
                                "k_N_per_mm": round(world.k_tactile * 1e-3, 2),
                                "stop_force_N": round(world.k_tactile * INDICATOR_STOP, 2),
@@ -111,23 +135,27 @@ def harness_metrics(app: AppDiagram, data: Logs) -> dict[str, Any]:
             k = min(int(np.searchsorted(data["time"], window[1])), len(data["time"]) - 1)
             rec.update(_route(L, data["world"][k], p.index))
         elif p.op.op == "push":
-            z = L.clip(x, L.clips.index(p.op.clip))[0]
-            rec.update({"clip": p.op.clip, "lowest_z_mm": round(1e3 * z, 2) if math.isfinite(
-                z) else None})
-            rec["outcome"] = ("ok" if z <= -PUSH_DEPTH + PUSH_TOL else
-                              f"failed: the push did not pass the tab (lowest z "
-                              f"{1e3 * z:.1f} mm)")
+            rec.update({"clip": p.op.clip, **_push(L, x, p.op.clip, world.c)})
         else:
-            d = x[L.tape0 + L.tapes.index(p.index)]
-            rec.update({"clip": p.op.clip, "gun_frame_error_mm": round(1e3 * d, 3)})
-            rec["outcome"] = ("ok" if d <= TAPE_TOL else
-                              f"failed: the gun stayed {1e3 * d:.1f} mm from its frame")
+            d, ang = L.tape(x, L.tapes.index(p.index))
+            deg = math.degrees(ang) if math.isfinite(ang) else None
+            rec.update({"clip": p.op.clip, "gun_frame_error_mm": round(1e3 * d, 3)
+                        if math.isfinite(d) else None,
+                        "gun_axis_error_deg": round(deg, 3) if deg is not None else None})
+            if not d <= TAPE_TOL:
+                rec["outcome"] = f"failed: the gun stayed {1e3 * d:.1f} mm from its frame"
+            elif not ang <= TAPE_ANGLE_TOL:
+                rec["outcome"] = (f"failed: the gun reached its frame turned {deg:.1f} deg off "
+                                  "its working axis")
+            else:
+                rec["outcome"] = "ok"
         ops.append(rec)
     probs = _last(data, "inspection")
     nc = len(L.clips)
     first, final = probs[:nc], probs[nc:]
     failed_first = [c for c, p in zip(L.clips, first, strict=True) if np.isfinite(p) and p < 0.5]
     corrected = failed_first[: len(sched.slot_t0)]
+    out["corrective_push_results"] = {c: _push(L, x, c, world.c) for c in corrected}
     out.update({
         "operations": ops,
         "inspection": {c: {"first": round(float(a), 3) if np.isfinite(a) else None,

@@ -3,7 +3,8 @@
 # and executed as one diagram on the harness cell: ur5_manip (the tactile-finger arm) inserts the
 # 6-, 11- and 10-pin connectors (pull stopped by the tactile indicator at 0.2 mm), routes the
 # wires through the clips (the 11-pin branch split in two sub-branches with +-3 mm offsets) and
-# pushes; ur5_aux (a UR5 standing in for the Doosan M0609) spot-tapes. Then the per-clip
+# pushes; ur5_aux (a UR5 standing in for the Doosan M0609) spot-tapes and parks (it does not
+# hold the harness). Simulation only (`ura hw` is refused: no tactile port). Then the per-clip
 # inspection of a synthetic depth cloud of where the wires ended up; failed clips are re-pushed
 # and inspected again. q0: each arm parked, tool down, clear of the other (IK: ur5_manip's TCP
 # at [0.45, 0.12, 0.25], ur5_aux's at [0.62, -0.45, 0.25]); an arm returns there before the other

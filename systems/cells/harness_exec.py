@@ -183,7 +183,8 @@ class HarnessExecutor(LeafSystem):
     ``indicator`` (1,) [m] tactile indicator, ``failed_clips`` (C,) 1 = failed (latched at
     ``t_inspect`` + two periods: the inspector has inspected by then). Outputs:
     ``<arm>.position_command`` (n,) [rad],
-    ``<arm>.tcp_measured`` (3,) [m] (FK of the measured joints), ``<arm>.tcp_reference`` (3,)
+    ``<arm>.tcp_measured`` (3,) [m] (FK of the measured joints), ``<arm>.tool_z_measured``
+    (3,) the tool's z axis in the world (FK of the measured joints), ``<arm>.tcp_reference`` (3,)
     [m], ``active`` (3,) = [plan op index or -1, corrective clip index or -1, op local time
     (plan time of the op) or NaN]."""
 
@@ -216,6 +217,11 @@ class HarnessExecutor(LeafSystem):
             self.DeclareVectorOutputPort(
                 f"{a}.tcp_measured", 3,
                 lambda c, o, a=a: o.SetFromVector(self.arms[a].pose(self._qm[a].Eval(c))[0]),
+                {self._qm[a].ticket()})
+            self.DeclareVectorOutputPort(
+                f"{a}.tool_z_measured", 3,
+                lambda c, o, a=a: o.SetFromVector(
+                    self.arms[a].pose(self._qm[a].Eval(c))[1][:, 2]),
                 {self._qm[a].ticket()})
             self.DeclareVectorOutputPort(
                 f"{a}.tcp_reference", 3,

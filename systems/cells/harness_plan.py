@@ -25,10 +25,16 @@ approach), x along the motion on the bench (the wire's direction while routing).
   route.
 * ``push`` (Sec. 1.2.5): a vertical line at the chosen side of the clip, from above to
   ``PUSH_DEPTH`` below the clip frame (beyond the retention tab).
-* ``tape`` (Sec. 1.2.5): the taping gun frame = clip frame x Trans(dx, 0, dz) x RotX(x_rot),
-  for the auxiliary arm; the TCP reference is that frame turned by pi about x (tool z into the
-  clip, like the other operations), coming down onto it along the frame's z from
-  ``APPROACH_HEIGHT`` away.
+* ``tape`` (Sec. 1.2.5): the taping gun frame Sigma_t = clip frame x RotX(x_rot) x
+  Trans(dx, 0, dz), for the auxiliary arm. The order follows the thesis's text: Sigma_t is the
+  clip frame offset by dx along x and dz along z, "furthermore, a rotation equal to x_rot about
+  the x-axis of Sigma_curr is applied": about the CLIP's x axis (the wires' axis through the
+  clip), applied after the offsets, i.e. on the left of them in the clip frame. So the gun
+  swings about the wires, stays dz from them and its z axis passes through them (the other
+  order, Trans x RotX, would turn it about its own offset x axis and aim it dz tan(x_rot) beside
+  the wires: 8.7 mm at 15 mm and 30 deg). The TCP reference is Sigma_t x ``GUN_MOUNT``
+  (RotX(pi): tool z into the clip, like the other operations), coming down onto it along
+  Sigma_t's z from ``APPROACH_HEIGHT`` away.
 
 Every refusal is a :class:`HarnessPlanError` naming the operation (``sequence[k]``) and the
 clip, via or branch concerned. Pure numpy / scipy, no Drake.
@@ -74,6 +80,9 @@ ROUTE_SPEED = 0.05  # [m/s] along the route
 MOVE_TIME = 1.5  # [s] every approach / descent / retreat (quintic law)
 PUSH_SIDE = 0.012  # [m] from the clip's centre line to the pushing finger
 PUSH_DEPTH = 0.005  # [m] below the clip frame: beyond the retention tab
+#: (3, 3) the auxiliary arm's tool frame relative to the taping gun frame Sigma_t: RotX(pi)
+#: (the gun works along -z of Sigma_t: tool z into the clip, tool y flipped)
+GUN_MOUNT = np.diag([1.0, -1.0, -1.0])
 
 
 class HarnessPlanError(ValueError):
@@ -361,22 +370,23 @@ def _push(cfg: HarnessConfig, op: Operation, up: np.ndarray, t: float):
 
 
 def taping_frame(cfg: HarnessConfig, op: Operation) -> np.ndarray:
-    """(4, 4) world pose of the taping gun frame Sigma_t (Sec. 1.2.5): the clip frame moved by
-    dx along its x and dz along its z, then turned by x_rot about its x axis."""
+    """(4, 4) world pose of the taping gun frame Sigma_t (Sec. 1.2.5): clip frame x
+    RotX(x_rot) x Trans(dx, 0, dz): the clip frame offset by dx along its x and dz along its z,
+    then turned by x_rot about the clip's x axis (module docstring for the order)."""
     T = _world(cfg, cfg.clips[op.clip])
     a = math.radians(op.x_rot_deg)
-    local = np.eye(4)
-    local[:3, :3] = [[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]]
-    local[:3, 3] = [op.dx, 0.0, op.dz]
-    return T @ local
+    rot, trans = np.eye(4), np.eye(4)
+    rot[:3, :3] = [[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]]
+    trans[:3, 3] = [op.dx, 0.0, op.dz]
+    return T @ rot @ trans
 
 
 def _tape(cfg: HarnessConfig, op: Operation, t: float):
     T = taping_frame(cfg, op)
     # Sigma_t's z is the clip's opening (up, tilted by x_rot); the gun works along -z of
-    # Sigma_t, so the tool frame is Sigma_t turned by pi about x (tool z down into the clip,
-    # as for the other operations) and the approach comes down from above along Sigma_t's z.
-    R_tool = T[:3, :3] @ np.diag([1.0, -1.0, -1.0])
+    # Sigma_t, so the tool frame is Sigma_t x GUN_MOUNT (tool z down into the clip, as for the
+    # other operations) and the approach comes down from above along Sigma_t's z.
+    R_tool = T[:3, :3] @ GUN_MOUNT
     back = T[:3, 3] + T[:3, 2] * APPROACH_HEIGHT
     b = _Builder(t, back, R_tool)
     b.move(T[:3, 3])
@@ -384,5 +394,5 @@ def _tape(cfg: HarnessConfig, op: Operation, t: float):
     return b.trajectory(), {"clip": op.clip, "tape_frame": T.tolist()}
 
 
-__all__ = ["HarnessPlanError", "PlannedOp", "grasp_point", "plan_harness", "taping_frame",
-           "tool_quaternion"]
+__all__ = ["GUN_MOUNT", "HarnessPlanError", "PlannedOp", "grasp_point", "plan_harness",
+           "taping_frame", "tool_quaternion"]

@@ -38,7 +38,10 @@ arms' measured TCPs do, and nothing of them acts back on the plant:
   finger over a side wall (a clip displaced sideways from where the robot believes it is)
   stops on the wall's top (z = 0) and seats nothing. The side (y) of the lowest point is
   recorded.
-* **Tape**: the auxiliary TCP's closest distance to the gun frame of each tape op.
+* **Tape**: the auxiliary TCP's closest distance to the gun frame of each tape op, and at
+  that point the angle between the measured tool z (input ``auxiliary.tool_z``) and the
+  planned one (Sigma_t x GUN_MOUNT: -z of Sigma_t): a gun at the right place but turned
+  (e.g. the mount's RotX(pi) missing, or x_rot the wrong way) is caught by the angle.
 
 :class:`HarnessInspector` is the inspection's "camera": it DRAWS the world's stored per-pass
 state, it does not sense anything. At the schedule's inspection times the wire geometry this
@@ -65,7 +68,7 @@ from ura.systems.tactile.connector import PadShearModel
 from .harness_config import HarnessConfig
 from .harness_inspect import ClipCompartment, GeometricClipCheck, inspect_clips, synthetic_cloud
 from .harness_model import board_extent
-from .harness_plan import PUSH_DEPTH, TRACK_LENGTH, PlannedOp, taping_frame
+from .harness_plan import GUN_MOUNT, PUSH_DEPTH, TRACK_LENGTH, PlannedOp, taping_frame
 
 F_GUIDE = 1.0  # [N] friction of the guiding elements (assumed)
 FIN_ENGAGE = 0.006  # [m] before the track's end where the fins start to deflect (assumed)
@@ -87,7 +90,7 @@ PUSH_TOL = 0.0015  # [m]
 END_TOL = 0.001  # [m] a TCP this close to a clip's y-z plane has reached it
 PUSH_FINGER_HALF = 0.002  # [m] half width of the pushing fingertip across the clip (assumed)
 SEATED, ON_TAB, MISSED = 1.0, 2.0, 3.0
-_INS, _PASS, _CLIP = 5, 5, 3  # state entries per insert, per pass, per clip
+_INS, _PASS, _CLIP, _TAPE = 5, 5, 3, 2  # state entries per insert, pass, clip, tape
 
 
 def fin_force(s: float, fin: float) -> float:
@@ -123,15 +126,20 @@ class _Layout:
         self.pass0 = self.ins0 + _INS * len(inserts)
         self.clip0 = self.pass0 + _PASS * len(passes)
         self.tape0 = self.clip0 + _CLIP * len(clips)
-        self.size = self.tape0 + len(tapes)
+        self.size = self.tape0 + _TAPE * len(tapes)
 
     def x0(self) -> np.ndarray:
         x = np.zeros(self.size)
         for i in range(len(self.passes)):
             x[self.pass0 + _PASS * i] = np.nan  # previous clip-frame x of the TCP
         x[self.clip0:self.tape0:_CLIP] = np.inf  # lowest push height at each clip
-        x[self.tape0:] = np.inf
+        x[self.tape0::_TAPE] = np.inf  # closest distance to the gun frame
+        x[self.tape0 + 1::_TAPE] = np.nan  # tool-axis angle there
         return x
+
+    def tape(self, x: np.ndarray, j: int) -> np.ndarray:
+        """[closest distance to the gun frame [m], tool-axis angle there [rad]] of tape j."""
+        return x[self.tape0 + _TAPE * j:self.tape0 + _TAPE * (j + 1)]
 
     def insert(self, x: np.ndarray, i: int) -> np.ndarray:
         """[s, F, peak F, locked, slipped] of insert i (a view)."""
@@ -161,7 +169,8 @@ def passes_of(cfg: HarnessConfig, plans: list[PlannedOp]) -> list[Pass]:
 
 
 class HarnessWorld(LeafSystem):
-    """Inputs ``manipulation.tcp`` / ``auxiliary.tcp`` (3,) [m] measured TCPs, ``active`` (3,)
+    """Inputs ``manipulation.tcp`` / ``auxiliary.tcp`` (3,) [m] measured TCPs,
+    ``auxiliary.tool_z`` (3,) the auxiliary tool's measured z axis, ``active`` (3,)
     (:class:`~.harness_exec.HarnessExecutor`). Outputs ``indicator`` (1,) [m], ``state`` (the
     world state vector, :class:`_Layout`), ``force`` (1,) [N] on the grasped wires."""
 
@@ -178,11 +187,12 @@ class HarnessWorld(LeafSystem):
         inserts = [p.index for p in plans if p.op.op == "insert"]
         tapes = [p.index for p in plans if p.op.op == "tape"]
         self.layout = _Layout(inserts, passes_of(cfg, plans), tuple(clip_frames), tapes)
-        self._gun = {p.index: taping_frame(cfg, p.op)[:3, 3] for p in plans if p.op.op == "tape"}
+        self._gun = {p.index: taping_frame(cfg, p.op) for p in plans if p.op.op == "tape"}
         self._x = self.DeclareDiscreteState(self.layout.x0())
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._update)
         self._tcp = {a: self.DeclareVectorInputPort(f"{a}.tcp", 3)
                      for a in ("manipulation", "auxiliary")}
+        self._tool_z = self.DeclareVectorInputPort("auxiliary.tool_z", 3)
         self._active = self.DeclareVectorInputPort("active", 3)
         self.DeclareVectorOutputPort("indicator", 1, self._indicator, {self.xd_ticket()})
         self.DeclareVectorOutputPort("force", 1, self._force, {self.xd_ticket()})
@@ -219,9 +229,14 @@ class HarnessWorld(LeafSystem):
             elif kind == "push":
                 self._push(x, plan.op.clip, p)
             else:
-                j = L.tapes.index(plan.index)
-                d = np.linalg.norm(self._tcp["auxiliary"].Eval(c) - self._gun[plan.index])
-                x[L.tape0 + j] = min(x[L.tape0 + j], d)
+                st = L.tape(x, L.tapes.index(plan.index))
+                T = self._gun[plan.index]
+                d = np.linalg.norm(self._tcp["auxiliary"].Eval(c) - T[:3, 3])
+                if d < st[0]:
+                    z_plan = T[:3, :3] @ GUN_MOUNT[:, 2]
+                    z = np.asarray(self._tool_z.Eval(c), float)
+                    cos = float(z @ z_plan) / max(float(np.linalg.norm(z)), 1e-12)
+                    st[0], st[1] = d, math.acos(min(1.0, max(-1.0, cos)))
         elif corr >= 0:
             self._push(x, L.clips[int(corr)], p)
         xd.set_value(self._x, x)
