@@ -44,8 +44,9 @@ def test_cable_energy_is_kept_at_the_rules_step(env: DloDepositionEnv, seed: int
     e0 = float(env._cable.GetOutputPort("energy").Eval(ctx)[4])
     scale = env.params.total_mass * env.params.gravity * env.params.length
     for _ in range(6):
-        obs, _, term, _, _ = env.step(np.zeros(3, np.float32))
+        obs, _, term, _, step_info = env.step(np.zeros(3, np.float32))
         assert not term
+        assert not step_info["guard_switched"]  # a held gripper: the rule's step suffices
         ctx = env._cable.GetMyContextFromRoot(env._sim.get_context())
         total = float(env._cable.GetOutputPort("energy").Eval(ctx)[4])
         assert abs(total - e0) < 5e-3 * scale, (info, (total - e0) / scale)
@@ -83,3 +84,38 @@ def test_the_arm_feels_the_cable(env: DloDepositionEnv) -> None:
     weight = p.total_mass * 9.81
     f_z = forces[0].F_Bq_W.translational()[2]
     assert -1.5 * hanging * weight - 0.05 * weight < f_z < -0.5 * hanging * weight
+
+
+def _push_into_plate(env: DloDepositionEnv) -> tuple[list[float], list[str], float]:
+    """Env seed 4 (E = 162 MPa), 12 steps of action -z then 2 of zero: the cable's total
+    energy [J] after each step, the integrators used, and M g L [J]."""
+    env.reset(seed=4)
+    energies, integrators = [], []
+    for k in range(14):
+        _, _, term, _, info = env.step(np.array([0.0, 0.0, -1.0 if k < 12 else 0.0], np.float32))
+        ctx = env._cable.GetMyContextFromRoot(env._sim.get_context())
+        energies.append(float(env._cable.GetOutputPort("energy").Eval(ctx)[4]))
+        integrators.append(info["integrator"])
+    p = env.params
+    return energies, integrators, p.total_mass * p.gravity * p.length
+
+
+def test_energy_guard_keeps_the_stiff_cable_pushed_into_the_plate(env: DloDepositionEnv
+                                                                   ) -> None:
+    """Issue 17: the rule's explicit step (1.08e-4 s, bound linearised on the laid cable) lets
+    the compressed stiff cable's energy jump 0.12 -> 3.5 J (measured, +18 M g L); the env's
+    energy guard redoes that step with implicit Euler and keeps it. Tolerance: every step's
+    total energy within 0.25 M g L (0.047 J) of the start: the gripper's own work on the cable
+    swings it by -0.07..+0.09 M g L (measured, guarded and at dt / 4 alike)."""
+    saved = env.cfg.energy_guard
+    try:
+        env.cfg.energy_guard = None
+        raw, raw_integ, scale = _push_into_plate(env)
+        env.cfg.energy_guard = saved
+        guarded, integ, _ = _push_into_plate(env)
+    finally:
+        env.cfg.energy_guard = saved
+    assert set(raw_integ) == {"explicit"}
+    assert max(raw) - raw[0] > 5.0 * scale  # the issue's failure, reproduced
+    assert integ[0] == "explicit" and integ[-1] == "implicit"  # the guard switched
+    assert max(abs(e - guarded[0]) for e in guarded) < 0.25 * scale, (guarded, scale)

@@ -22,6 +22,27 @@ as on any body (tests/test_dlo_system.py).
   friction's damping mu g / v_eps = 4905 1/s, which alone caps it at 0.41 ms): the rule's
   steps are ~0.17 ms, where a resting mass settles (above ~0.41 ms its tangential velocity
   flips sign every step, +-1 mm/s, without end).
+
+Energy guard (issue 17: the rule's step bound is linearised on the laid cable, and a stiff cable
+pushed into the plate is not covered by it). Env seed 4 (E = 162 MPa, r = 2.0 mm), 12 steps of
+action -z: at the rule's 1.08e-4 s the cable's total energy went 0.12 -> 3.5 J, at dt / 4 it
+stays ~0.12 J. Measured along the run (every 2 ms), the positive spectrum of M^-1 K stays
+3.7-3.8e7 1/s^2 (lambda_max dt^2 = 0.43-0.45, the bound being 4), the segments strain by up
+to +-9 % and the compression's geometric stiffness gives eigenvalues down to -1.5e6 1/s^2 (a
+physical buckling mode, which no step bound removes); 0.75 x the rule's step blows up SOONER
+(env step 4 instead of 10) and 0.5 x does not: the growth is not the linear step bound's (a
+larger configuration-independent lambda bound, option (1) of the issue, would not have caught
+it within 2x), so the env guards at run time instead (option (2)). Each explicit env step is
+taken from a saved copy of the context; if the cable's total energy (mechanical +
+dissipated, :class:`~ura.systems.dlo.system.CableSystem` ``energy``) rose by more than
+:attr:`EnvConfig.energy_guard` x M g L beyond the work the gripper did on it (estimated as
+``-(f_a0 + f_a1) / 2 . (a_1 - a_0)``, the attachment forces on the anchor at the step's ends
+and the anchor's displacement), the step is discarded and redone with implicit Euler at 1 ms
+(fixed step), which the episode keeps until the next reset (the stiff compressed state that
+triggered it persists). The estimate's error on healthy runs is <= 0.041 M g L per step (seeds
+0, 3, 4 at dt / 4), hence the default 0.1; seed 4's first bad step shows +0.94 M g L.
+``info["integrator"]`` and ``info["guard_switched"]`` of :meth:`DloDepositionEnv.step` say
+which integrator ran and whether this step switched.
 """
 
 from __future__ import annotations
@@ -83,6 +104,10 @@ class EnvConfig:
     # explicit steps below this -> implicit Euler (cost); the plate's friction holds the rule's
     # explicit step to <= 0.5 x 0.41 ms, so this sits below that
     dt_min: float = 1e-4
+    # energy guard (module docstring): the largest energy gain per env step beyond the
+    # gripper's estimated work [M g L] before the step is redone with implicit Euler; None: off
+    energy_guard: float | None = 0.1
+    implicit_dt: float = 1e-3  # [s] the guard's implicit Euler step
 
 
 class DloDepositionEnv(gym.Env):
@@ -126,6 +151,7 @@ class DloDepositionEnv(gym.Env):
         self.choice = None
         self.params = self.base
         self._steps = 0
+        self._integrator = "explicit"
 
     # ------------------------------------------------------------------ helpers
     def _ctx(self, system: LeafSystem) -> Context:
@@ -177,17 +203,49 @@ class DloDepositionEnv(gym.Env):
         ref = np.r_[X.translation(), X.rotation().ToQuaternion().wxyz(), np.zeros(6)]
         self._ctx(self._ref).get_mutable_numeric_parameter(0).SetFromVector(ref)
         self._cable.set_positions(self._ctx(self._cable), self._lay_cable(X.translation()))
-        scheme = "semi_explicit_euler" if self.choice.integrator == "explicit" else (
-            "implicit_euler")
-        integ = ResetIntegratorFromFlags(self._sim, scheme, self.choice.dt)
-        if scheme == "implicit_euler":
-            integ.set_fixed_step_mode(True)
-        self._sim.Initialize()
+        self._set_integrator(self.choice.integrator, self.choice.dt)
         self._steps = 0
         obs = self._obs()
         return obs, {"E_Pa": self.params.youngs_modulus, "radius_m": self.params.radius,
                      "k_d": self.params.damping, "integrator": self.choice.integrator,
                      "dt_s": self.choice.dt, "bound_s": self.choice.bound}
+
+    def _set_integrator(self, integrator: str, dt: float) -> None:
+        """Semi-explicit Euler ("explicit") or fixed-step implicit Euler at ``dt`` [s]."""
+        scheme = "semi_explicit_euler" if integrator == "explicit" else "implicit_euler"
+        integ = ResetIntegratorFromFlags(self._sim, scheme, dt)
+        if scheme == "implicit_euler":
+            integ.set_fixed_step_mode(True)
+        self._integrator = integrator
+        self._sim.Initialize()
+
+    def _energy_and_anchor(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """(cable total energy [J], anchor point (3,) [m], attachment force on it (3,) [N])."""
+        ctx = self._cable.GetMyContextFromRoot(self._sim.get_context())
+        e = float(self._cable.GetOutputPort("energy").Eval(ctx)[4])
+        f = self._cable.GetOutputPort("spatial_forces").Eval(ctx)[0].F_Bq_W.translational()
+        return e, self._cable.anchor_positions(ctx)[0].copy(), np.array(f)
+
+    def _advance_guarded(self, t: float) -> bool:
+        """Advance to ``t`` [s]; under semi-explicit Euler with the guard on, redo the step
+        with implicit Euler if the energy grew (module docstring). True if it switched."""
+        guard = self.cfg.energy_guard
+        if self._integrator != "explicit" or guard is None:
+            self._sim.AdvanceTo(t)
+            return False
+        saved = self._sim.get_context().Clone()
+        e0, a0, f0 = self._energy_and_anchor()
+        self._sim.AdvanceTo(t)
+        e1, a1, f1 = self._energy_and_anchor()
+        work = -0.5 * float(np.dot(f0 + f1, a1 - a0))
+        p = self.params
+        gain = e1 - e0 - work
+        if np.isfinite(gain) and gain <= guard * p.total_mass * p.gravity * p.length:
+            return False
+        self._sim.get_mutable_context().SetTimeStateAndParametersFrom(saved)
+        self._set_integrator("implicit", self.cfg.implicit_dt)
+        self._sim.AdvanceTo(t)
+        return True
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         a = np.clip(np.asarray(action, float), -1.0, 1.0) * self.cfg.max_speed
@@ -198,7 +256,7 @@ class DloDepositionEnv(gym.Env):
         ref[:3], ref[7:10], ref[10:13] = p, 0.0, v
         pctx.SetFromVector(ref)
         t = self._sim.get_context().get_time() + self.cfg.env_dt
-        self._sim.AdvanceTo(t)
+        switched = self._advance_guarded(t)
         self._steps += 1
         obs = self._obs()
         terminated = not bool(np.all(np.isfinite(obs)))
@@ -206,4 +264,5 @@ class DloDepositionEnv(gym.Env):
             obs = np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0)
         reward = -10.0 if terminated else self._reward(obs)
         truncated = self._steps >= self.cfg.max_steps
-        return obs, reward, terminated, truncated, {}
+        return obs, reward, terminated, truncated, {"integrator": self._integrator,
+                                                     "guard_switched": switched}
