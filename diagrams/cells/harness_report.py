@@ -186,12 +186,20 @@ def plot_harness(app: AppDiagram, path: Path, data: Logs, title: str) -> Path:
     final = probs[nc:] if probs.size else np.full(nc, np.nan)
     fig, (ax, axf) = plt.subplots(2, 1, figsize=(8, 10), height_ratios=[3, 1])
     B = cfg.bench.matrix()
+    x_end = _last(data, "world")
+    locked = {}  # holder -> its connector locked (None: not inserted in this run)
+    for p in ex["plans"]:
+        if p.op.op == "insert" and x_end.size:
+            locked[p.info["holder"]] = bool(L.insert(x_end, L.inserts.index(p.index))[3] > 0.5)
     for name, h in cfg.holders.items():
         X = B @ h.frame.matrix()
         corners = np.array([[-0.02, -0.015], [0.02, -0.015], [0.02, 0.015], [-0.02, 0.015]])
         pts = corners @ X[:2, :2].T + X[:2, 3]
-        ax.add_patch(Polygon(pts, closed=True, color="tab:blue", alpha=0.5))
-        ax.text(X[0, 3], X[1, 3] + 0.02, name, ha="center", fontsize=8)
+        state = locked.get(name)
+        color = "tab:blue" if state is None else ("tab:green" if state else "tab:red")
+        ax.add_patch(Polygon(pts, closed=True, color=color, alpha=0.5))
+        label = name if state is None else f"{name} {'locked' if state else 'NOT locked'}"
+        ax.text(X[0, 3], X[1, 3] + 0.02, label, ha="center", fontsize=8)
     for k, (name, X) in enumerate(frames.items()):
         p = final[k] if k < len(final) else np.nan
         color = "grey" if not np.isfinite(p) else ("tab:green" if p >= 0.5 else "tab:red")
