@@ -11,7 +11,8 @@
   the samples, is under ``dr_fitted_length_cable`` (the same keys, and the note).
 * ``env_steps_per_s``: random-policy steps of :class:`ura.diagrams.dlo.env.DloDepositionEnv`
   (each step 50 ms of simulated time: the Panda station at 1 ms, the TP controller at 1 kHz,
-  the cable), wall clock after the build and the first reset.
+  the cable), wall clock after the build and the first reset; ``env_guard_switches``: steps
+  the env's energy guard redid with implicit Euler (diagrams/dlo/env.py, issue 17).
 
 Ratios: ``dt_ratio_rule_to_thesis_median`` (the rule's median explicit step / 5 us) and
 ``env_real_time_ratio`` (simulated / wall seconds of the env).
@@ -41,10 +42,12 @@ def _env_rate(steps: int, seed: int = 0) -> dict[str, Any]:
     env.reset(seed=seed)
     env.action_space.seed(seed)
     rewards = []
+    switches = 0
     t0 = time.perf_counter()
     for _ in range(steps):
-        _, r, term, trunc, _ = env.step(env.action_space.sample())
+        _, r, term, trunc, info = env.step(env.action_space.sample())
         rewards.append(r)
+        switches += int(info["guard_switched"])
         if term or trunc:
             env.reset()
     wall = time.perf_counter() - t0
@@ -52,7 +55,7 @@ def _env_rate(steps: int, seed: int = 0) -> dict[str, Any]:
             # simulated seconds per wall second of the env
             "env_real_time_ratio": steps * env.cfg.env_dt / wall,
             "env_build_s": build, "env_mean_reward": float(np.mean(rewards)),
-            "env_integrator": env.choice.integrator}
+            "env_integrator": env.choice.integrator, "env_guard_switches": switches}
 
 
 def run(quick: bool = False) -> dict[str, Any]:

@@ -42,7 +42,13 @@ and the anchor's displacement), the step is discarded and redone with implicit E
 triggered it persists). The estimate's error on healthy runs is <= 0.041 M g L per step (seeds
 0, 3, 4 at dt / 4), hence the default 0.1; seed 4's first bad step shows +0.94 M g L.
 ``info["integrator"]`` and ``info["guard_switched"]`` of :meth:`DloDepositionEnv.step` say
-which integrator ran and whether this step switched.
+which integrator ran and whether this step switched. Seeds 0-11 of that push: unguarded,
+seed 4 gains 18.3 M g L and seed 10 (E = 170 MPa) 0.78; guarded, both switch once and gain
+<= 0.094 M g L; the other ten do not switch (gain <= 0.036). From the state before seed 4's
+bad step, the cable alone (anchor fixed, or moving down at 0.2 m/s, continuously or as the
+plant's 1 ms staircase) stays stable at the rule's step: the growth needs the two-way coupling
+with the discrete (1 ms) arm, which a cable-only bound does not see. Cost: ~5 ms per explicit
+env step (the context copy), 5.1-5.6 -> 4.2-4.8 random-policy steps/s on the shared 2-core box.
 """
 
 from __future__ import annotations
@@ -146,6 +152,7 @@ class DloDepositionEnv(gym.Env):
         self._station, self._cable, self._ref = station, cable, ref
         self._sim = Simulator(self.diagram)
         self._default = self.diagram.CreateDefaultContext()
+        self._saved = self.diagram.CreateDefaultContext()  # the energy guard's copy
         self.action_space = gym.spaces.Box(-1.0, 1.0, (3,), np.float32)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (3 * n + 14,), np.float32)
         self.choice = None
@@ -233,7 +240,8 @@ class DloDepositionEnv(gym.Env):
         if self._integrator != "explicit" or guard is None:
             self._sim.AdvanceTo(t)
             return False
-        saved = self._sim.get_context().Clone()
+        saved = self._saved  # preallocated: copying into it costs ~5 ms, Clone() ~16 ms
+        saved.SetTimeStateAndParametersFrom(self._sim.get_context())
         e0, a0, f0 = self._energy_and_anchor()
         self._sim.AdvanceTo(t)
         e1, a1, f1 = self._energy_and_anchor()
