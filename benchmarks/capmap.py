@@ -7,10 +7,10 @@ threads, ``numba_threads`` in the JSON, unless stated) and scaled to 3e7 poses:
 
 - ``reach`` (the headline ``reach_poses_per_s`` / ``reach_seconds_3e7``): what a build does
   for D_k and B_k, :func:`~ura.systems.capmaps.evaluate.evaluate_voxels` with
-  ``manipulability=False`` (``ur_solve``: all 8 IK branches per pose with their joint values
-  q, the full mask of Eq. 3.85-3.86, FK residual included; then the admissible solution rows
-  gathered and D_k, B_k), on every voxel in batches of 200 voxels (full mode: the whole 3e7
-  -pose map), quick mode on r = 8;
+  ``manipulability=False`` (``ur_solve_rows``: all 8 IK branches per pose with their joint
+  values q, the full mask of Eq. 3.85-3.86, FK residual included, the admissible solution
+  rows gathered inside the kernel; then D_k, B_k), on every voxel in batches of 200 voxels
+  (full mode: the whole 3e7-pose map), quick mode on r = 8;
 - ``reach_counts_only``: the lighter ``ur_reach_counts`` kernel (the same branches and mask,
   admissible-branch counts per pose only: no joint values, so no atan2), on the same map: an
   upper bound of what the IK alone costs, not what a build does;
@@ -69,8 +69,9 @@ def _reach(spec) -> dict[str, Any]:
         reach += int(vb.reachable.sum())
         sols += len(vb.q)
     poses = spec.n_voxels * spec.poses_per_voxel
-    return {"what": "evaluate_voxels(manipulability=False): ur_solve (q + mask), solution "
-                    "rows, D_k, B_k", "measured_on": "every voxel of the map",
+    return {"what": "evaluate_voxels(manipulability=False): ur_solve_rows (q + mask, the "
+                    "solution rows gathered in the kernel), D_k, B_k",
+            "measured_on": "every voxel of the map",
             "poses": poses, "seconds": seconds, "poses_per_s": poses / seconds,
             "reachable_fraction": reach / poses, "solutions_per_pose": sols / poses}
 
@@ -109,9 +110,12 @@ def _sample(spec, stride: int) -> np.ndarray:
 
 def _evaluate(spec, stride: int, **opts) -> dict[str, Any]:
     from ura.systems.capmaps.evaluate import evaluate_voxels
+    from ura.systems.capmaps.kinematics import manipulability
 
     ids = _sample(spec, stride)
     evaluate_voxels(spec, ids[:1], **opts)  # compile the kernels
+    if opts.get("manipulability", True):  # ids[:1] may have no solution: compile m too
+        manipulability(np.zeros((1, spec.kinematics.n)), spec.robot)
     if opts.get("collision") is not None:  # load the RDF, build the pair map, compile
         opts["collision"].collision_free(np.zeros((1, spec.kinematics.n)), spec.robot)
     seconds, sols, reach, free = 0.0, 0, 0, 0

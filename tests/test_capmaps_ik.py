@@ -243,6 +243,36 @@ def test_ur_reach_counts_equal_solve_mask(robot):
     assert 0.05 < (counts > 0).mean() < 0.95  # a map with reachable and unreachable poses
 
 
+@pytest.mark.parametrize("robot", ["ur5", "ur5e", "ur10"])
+@pytest.mark.parametrize("narrow", [False, True])
+def test_ur_solve_rows_is_the_solve_mask_gathered(robot, narrow):
+    """``ur_solve_rows`` (the build's kernel: rows gathered inside, the voxel-independent part
+    of the DH targets precomputed, atan2 only for admitted branches) returns exactly
+    ``np.nonzero`` of ur_solve's mask and its q rows, bit for bit (the stored map must not
+    change). ``narrow``: joint limits inside [-pi, pi] (the angles are then taken before the
+    residual check, for the limit test), which must also reject some branches."""
+    from ura.systems.capmaps._kernels_ur import ur_solve, ur_solve_rows
+
+    spec = MapSpec(robot, 5, 6, 4)
+    prm = ik_ur.ur_params(robot)
+    if narrow:
+        prm[6:12], prm[12:18] = -2.0, 2.0  # [rad]
+    rots = np.ascontiguousarray(pose_rotations(spec))
+    centers = np.ascontiguousarray(voxel_center_of(spec, np.arange(spec.n_voxels)))
+    q, ok = ur_solve(centers, rots, prm)
+    reachable, counts, pose, branch, q_rows = ur_solve_rows(centers, rots, prm)
+    b, p, k = np.nonzero(ok)
+    assert np.array_equal(reachable, ok.any(axis=2))
+    assert np.array_equal(counts, np.bincount(b, minlength=spec.n_voxels))
+    assert np.array_equal(pose, p) and pose.dtype == np.int32
+    assert np.array_equal(branch, k) and branch.dtype == np.int16
+    assert q_rows.tobytes() == np.ascontiguousarray(q[b, p, k]).tobytes()  # bit-identical
+    wide = ur_solve(centers, rots, ik_ur.ur_params(robot))[1].sum()
+    assert (len(q_rows) < 0.9 * wide) if narrow else (len(q_rows) == wide)
+    if narrow:
+        assert np.all(np.abs(q_rows) <= 2.0)
+
+
 def test_ik_rejects_bad_input():
     with pytest.raises(CapmapInputError, match=r"\(\.\.\., 4, 4\)"):
         ik_ur.ur_ik(np.eye(3))

@@ -69,6 +69,19 @@ def test_batches_and_order_give_the_same_rows(whole):
         assert vb.D[k] == whole.D[v] and np.array_equal(vb.reachable[k], whole.reachable[v])
 
 
+def test_kernel_calls_split_into_rows_voxels_give_the_same_batch(whole, monkeypatch):
+    """evaluate_voxels cuts a large batch into ur_solve_rows calls of ROWS_VOXELS voxels (a
+    bounded row buffer): the concatenation is the single call's batch, bit for bit."""
+    from ura.systems.capmaps import evaluate
+
+    monkeypatch.setattr(evaluate, "ROWS_VOXELS", 37)  # 216 voxels: 6 calls
+    split = evaluate_voxels(SPEC, np.arange(SPEC.n_voxels))
+    assert len(whole.q) > 0
+    for name in _fields(whole):
+        a, b = getattr(split, name), getattr(whole, name)
+        assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), name
+
+
 def test_indices_follow_their_equations(whole):
     P = SPEC.poses_per_voxel
     assert whole.reachable.shape == (SPEC.n_voxels, P)

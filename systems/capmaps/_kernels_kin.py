@@ -8,8 +8,15 @@ Drake's SpatialVelocity order). ``screws`` (n, 6) are the space-frame screw axes
 from __future__ import annotations
 
 import math
+import os
 
-import numba as nb
+# Before numba's OpenMP pool starts (at its first parallel call): idle pool threads sleep
+# instead of spinning. Spinning threads on an oversubscribed machine (2 cores, load ~5)
+# cost ~0.1 s per parallel call with 2 threads (0.06 ms passive; issue 16 profile). A value
+# the user set is kept; a pool already started by an earlier parallel call is not changed.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import numba as nb  # noqa: E402
 import numpy as np
 
 CHUNK = 256  # solutions per parallel work item

@@ -2,8 +2,8 @@
 
 The math is :mod:`.ik_ur`'s (see its docstring for the derivation and the branch ids); this
 module only holds the compiled loops. Kernels run ``parallel=True`` with ``prange`` over
-chunks of poses; every pose writes its own output slots, so the results do not depend on
-the thread count or the batching.
+chunks of poses (``ur_solve_rows``, the build's kernel: over voxels); every pose writes its
+own output slots, so the results do not depend on the thread count or the batching.
 
 ``prm`` (float64, 45 values): dh (6) | q_lower (6) | q_upper (6) | A (12: rotation row-major,
 then translation, of X_dh0_model, the model base in the DH base) | C (12: X_tool_dh6, the DH
@@ -13,8 +13,15 @@ flange in the model tool frame) | eps_wrist, eps_shoulder, eps_residual (see ik_
 from __future__ import annotations
 
 import math
+import os
 
-import numba as nb
+# Before numba's OpenMP pool starts (at its first parallel call): idle pool threads sleep
+# instead of spinning. Spinning threads on an oversubscribed machine (2 cores, load ~5)
+# cost ~0.1 s per parallel call with 2 threads (0.06 ms passive; issue 16 profile). A value
+# the user set is kept; a pool already started by an earlier parallel call is not changed.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import numba as nb  # noqa: E402
 import numpy as np
 
 _PI = math.pi
@@ -112,11 +119,13 @@ def ur_ik_dh(t, prm, q, ok, fk, cs, need_q):
     only (theta2 = arg(X + iY) - arg(a2 + a3 c3 + i a3 s3), theta4 = theta234 - theta2 -
     theta3); the angles, in (-pi, pi], are taken with atan2 only when ``need_q`` (q is
     written) or when some joint's limits are narrower than [-pi, pi] (the limit test needs
-    them). The residual check's FK uses the pairs directly.
+    them). The residual check's FK uses the pairs directly. When the limits are trivial the
+    angles of a branch are taken only once it passed the residual check (q of rejected
+    branches is then left unwritten); otherwise before, for the limit test.
     """
     d1, a2, a3, d4, d5, d6 = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5]
     eps_w, eps_s, eps_r = prm[42], prm[43], prm[44]
-    angles = need_q or not limits_trivial(prm)
+    angles_first = not limits_trivial(prm)  # the limit test needs the angles
     r00, r01, r02 = t[0], t[1], t[2]
     r10, r11, r12 = t[3], t[4], t[5]
     r20, r21, r22 = t[6], t[7], t[8]
@@ -137,6 +146,7 @@ def ur_ik_dh(t, prm, q, ok, fk, cs, need_q):
         sg = 1.0 if s == 0 else -1.0
         zr, zi = cps * cph - sg * sps * sph, sps * cph + sg * cps * sph  # e^{i (psi +- phi)}
         c1, s1 = -zi, zr  # theta1 = psi +- phi + pi/2
+        q1 = math.nan  # atan2(s1, c1), taken once per shoulder branch when first needed
         c5 = (px * s1 - py * c1 - d4) / d6
         if c5 > 1.0 or c5 < -1.0:
             continue
@@ -152,6 +162,8 @@ def ur_ik_dh(t, prm, q, ok, fk, cs, need_q):
             c6, s6 = B6 / n6, A6 / n6
             if w == 1:
                 c6, s6 = -c6, -s6
+            q5 = math.nan  # atan2 of (s5, c5) and (s6, c6): once per wrist branch
+            q6 = math.nan
             # origin and x axis of DH frame 4 in frame 0, then in frame 1
             wx = px - d6 * r02 + d5 * (s6 * r00 + c6 * r01)
             wy = py - d6 * r12 + d5 * (s6 * r10 + c6 * r11)
@@ -185,7 +197,7 @@ def ur_ik_dh(t, prm, q, ok, fk, cs, need_q):
                 cs[5, 0], cs[5, 1] = c6, s6
                 b = 4 * s + 2 * w + e
                 good = True
-                if angles:
+                if angles_first:
                     for j in range(6):
                         q[b, j] = math.atan2(cs[j, 1], cs[j, 0])
                         if q[b, j] < prm[6 + j] or q[b, j] > prm[12 + j]:
@@ -196,6 +208,17 @@ def ur_ik_dh(t, prm, q, ok, fk, cs, need_q):
                     for k in range(12):
                         err = max(err, abs(fk[k] - t[k]))
                     good = err <= eps_r
+                if good and need_q and not angles_first:
+                    # the same atan2 of the same pairs as the loop above (bit-identical);
+                    # joints 1, 5, 6 are shared by the branches of one shoulder / wrist
+                    if math.isnan(q1):
+                        q1 = math.atan2(s1, c1)
+                    if math.isnan(q5):
+                        q5, q6 = math.atan2(s5, c5), math.atan2(s6, c6)
+                    q[b, 0], q[b, 4], q[b, 5] = q1, q5, q6
+                    q[b, 1] = math.atan2(s2, c2)
+                    q[b, 2] = math.atan2(s3, c3)
+                    q[b, 3] = math.atan2(s4, c4)
                 ok[b] = good
                 if good:
                     count += 1
@@ -255,3 +278,93 @@ def ur_solve_targets(targets, prm):
         cs = np.empty((6, 2))
         ur_ik_dh(targets[i], prm, q[i], ok[i], fk, cs, True)
     return q, ok
+
+
+@nb.njit(cache=True)
+def _dh_rotation_parts(rots, prm):
+    """The voxel-independent part of :func:`to_dh` (offset 18) for every rotation (P, 3, 3).
+
+    Returns rot_dh (P, 9), the DH target rotation row-major, and pos_dh (P, 3), the term
+    (A_R rot)_i . C_t of its translation; t[9 + i] = pos_dh[i] + (A_R c)_i + A_t[i] in
+    to_dh's order of operations.
+    """
+    n = rots.shape[0]
+    rot_dh = np.empty((n, 9))
+    pos_dh = np.empty((n, 3))
+    for p in range(n):
+        rot = rots[p]
+        for i in range(3):
+            a0, a1, a2 = prm[18 + 3 * i], prm[19 + 3 * i], prm[20 + 3 * i]
+            r0 = a0 * rot[0, 0] + a1 * rot[1, 0] + a2 * rot[2, 0]
+            r1 = a0 * rot[0, 1] + a1 * rot[1, 1] + a2 * rot[2, 1]
+            r2 = a0 * rot[0, 2] + a1 * rot[1, 2] + a2 * rot[2, 2]
+            for j in range(3):
+                rot_dh[p, 3 * i + j] = r0 * prm[30 + j] + r1 * prm[33 + j] + r2 * prm[36 + j]
+            pos_dh[p, i] = r0 * prm[39] + r1 * prm[40] + r2 * prm[41]
+    return rot_dh, pos_dh
+
+
+@nb.njit(cache=True, parallel=True)
+def ur_solve_rows(centers, rots, prm):
+    """The admissible solutions of every pose, gathered in the kernel (no (B, P, 8, 6) array).
+
+    Returns reachable (B, P) bool (pose p of voxel b has >= 1 admissible branch), counts (B,)
+    int64 (admissible solutions per voxel), pose (S,) int32, branch (S,) int16 and q (S, 6)
+    [rad], the rows in (voxel, pose, branch) order: exactly ``np.nonzero(ok)`` of
+    :func:`ur_solve`'s mask and ``q[ok]`` (the same per-pose code writes the same values).
+
+    One pass: prange over voxels, each writing its rows compactly at its own offset b * P * 8
+    of an uninitialised worst-case buffer (only the pages written are touched), then a
+    parallel copy to the prefix-summed offsets.
+    """
+    nb_, np_ = centers.shape[0], rots.shape[0]
+    stride = np_ * 8
+    rot_dh, pos_dh = _dh_rotation_parts(rots, prm)
+    reachable = np.zeros((nb_, np_), dtype=np.bool_)
+    counts = np.zeros(nb_, dtype=np.int64)
+    buf_q = np.empty((nb_ * stride, 6))
+    buf_pk = np.empty(nb_ * stride, dtype=np.int32)
+    for b in nb.prange(nb_):
+        t = np.empty(12)
+        fk = np.empty(12)
+        cs = np.empty((6, 2))
+        q8 = np.empty((8, 6))
+        ok8 = np.empty(8, dtype=np.bool_)
+        base, n = b * stride, 0
+        c = centers[b]
+        pc0 = prm[18] * c[0] + prm[19] * c[1] + prm[20] * c[2]  # row i of A_R @ c
+        pc1 = prm[21] * c[0] + prm[22] * c[1] + prm[23] * c[2]
+        pc2 = prm[24] * c[0] + prm[25] * c[1] + prm[26] * c[2]
+        for p in range(np_):
+            for k in range(9):
+                t[k] = rot_dh[p, k]
+            # to_dh's t[9 + i], the same operations in the same order (bit-identical)
+            t[9] = pos_dh[p, 0] + pc0 + prm[27]
+            t[10] = pos_dh[p, 1] + pc1 + prm[28]
+            t[11] = pos_dh[p, 2] + pc2 + prm[29]
+            if ur_ik_dh(t, prm, q8, ok8, fk, cs, True) == 0:
+                continue
+            reachable[b, p] = True
+            for k in range(8):
+                if ok8[k]:
+                    for j in range(6):
+                        buf_q[base + n, j] = q8[k, j]
+                    buf_pk[base + n] = 8 * p + k
+                    n += 1
+        counts[b] = n
+    offsets = np.zeros(nb_ + 1, dtype=np.int64)
+    for b in range(nb_):
+        offsets[b + 1] = offsets[b] + counts[b]
+    n_sol = offsets[nb_]
+    q = np.empty((n_sol, 6))
+    pose = np.empty(n_sol, dtype=np.int32)
+    branch = np.empty(n_sol, dtype=np.int16)
+    for b in nb.prange(nb_):
+        src, dst = b * stride, offsets[b]
+        for i in range(counts[b]):
+            for j in range(6):
+                q[dst + i, j] = buf_q[src + i, j]
+            pk = buf_pk[src + i]
+            pose[dst + i] = pk // 8
+            branch[dst + i] = pk % 8
+    return reachable, counts, pose, branch, q

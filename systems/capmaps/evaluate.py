@@ -24,7 +24,7 @@ from .kinematics import manipulability as _manipulability
 from .poses import check_voxel_ids, pose_rotations, voxel_center_of
 from .spec import MapSpec
 
-__all__ = ["VoxelBatch", "evaluate_voxels", "solve_voxels"]
+__all__ = ["VoxelBatch", "evaluate_voxels", "solution_rows", "solve_voxels"]
 
 
 @dataclasses.dataclass
@@ -62,6 +62,9 @@ class VoxelBatch:
     C: np.ndarray | None = None
 
 
+ROWS_VOXELS = 512  # voxels per ur_solve_rows call (bounds its worst-case row buffer)
+
+
 @functools.lru_cache(maxsize=8)
 def _rotations(spec: MapSpec) -> np.ndarray:
     rot = np.ascontiguousarray(pose_rotations(spec))
@@ -88,6 +91,37 @@ def solve_voxels(spec: MapSpec, voxel_ids: np.ndarray) -> tuple[np.ndarray, np.n
     return panda_solve_grid(centers, rots, spec.q7_grid())
 
 
+def solution_rows(spec: MapSpec, ids: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The admissible IK solutions of the voxels ``ids`` (B,), in (voxel, pose, branch) order.
+
+    Returns reachable (B, P) bool, rows (S,) int64 (the voxel's position 0..B-1 in ``ids``),
+    pose (S,) int32, branch (S,) int16 and q (S, n) [rad]: ``np.nonzero`` of the mask of
+    :func:`solve_voxels` and its q rows. The UR robots gather the rows inside the kernel
+    (``ur_solve_rows``: no (B, P, 8, 6) array); the Panda through numpy.
+    """
+    if spec.kinematics.family == "ur":
+        from ._kernels_ur import ur_solve_rows
+        from .ik_ur import ur_params
+
+        centers = np.ascontiguousarray(voxel_center_of(spec, ids))
+        rots, prm = _rotations(spec), ur_params(spec.robot)
+        # the kernel's worst-case buffer is 56 B x 8 P per voxel (virtual; only the rows
+        # written are touched): calls of <= ROWS_VOXELS voxels keep it <= ~0.3 GB at P = 1120
+        parts = [ur_solve_rows(centers[lo:lo + ROWS_VOXELS], rots, prm)
+                 for lo in range(0, len(ids), ROWS_VOXELS)]
+        if len(parts) == 1:
+            reachable, counts, pose, branch, q = parts[0]
+        else:
+            reachable, counts, pose, branch, q = (np.concatenate(x)
+                                                  for x in zip(*parts, strict=True))
+        return reachable, np.repeat(np.arange(len(ids)), counts), pose, branch, q
+    q, ok = solve_voxels(spec, ids)
+    b_idx, p_idx, k_idx = np.nonzero(ok)
+    return (ok.any(axis=2), b_idx, p_idx.astype(np.int32), k_idx.astype(np.int16),
+            np.ascontiguousarray(q[b_idx, p_idx, k_idx]))
+
+
 def evaluate_voxels(spec: MapSpec, voxel_ids: np.ndarray, *, manipulability: bool = True,
                     collision: CollisionEnv | None = None) -> VoxelBatch:
     """Evaluate the voxels ``voxel_ids`` (B,) of ``spec``: IK, D, B and optionally M and C.
@@ -99,15 +133,11 @@ def evaluate_voxels(spec: MapSpec, voxel_ids: np.ndarray, *, manipulability: boo
         collision: environment and self-collision settings; None: no collision index.
     """
     ids = check_voxel_ids(spec, voxel_ids)
-    q, ok = solve_voxels(spec, ids)
-    reachable = ok.any(axis=2)
-    b_idx, p_idx, k_idx = np.nonzero(ok)
-    qs = np.ascontiguousarray(q[b_idx, p_idx, k_idx])
+    reachable, b_idx, p_idx, k_idx, qs = solution_rows(spec, ids)
     D, Bk = reachability_index(reachable)
     out = VoxelBatch(
         voxel_ids=ids, reachable=reachable, D=D, B=Bk,
-        sol_voxel=ids[b_idx], sol_pose=p_idx.astype(np.int32),
-        sol_branch=k_idx.astype(np.int16), q=qs,
+        sol_voxel=ids[b_idx], sol_pose=p_idx, sol_branch=k_idx, q=qs,
     )
     if manipulability:
         out.manip = _manipulability(qs, spec.robot) if len(qs) else np.zeros(0)
