@@ -231,7 +231,7 @@ def _far_field(rdf: Any, heldout: dict, quick: bool, q: np.ndarray, p: np.ndarra
     from ura.systems.rdf.margins import CALIBRATION_POINTS
 
     t0 = time.perf_counter()
-    grid, radii = (7, 10) if quick else (25, 48)
+    grid, radii = (7, 10) if quick else (33, 80)
     rf = rdf.with_far_field(grid, radii, cache=not quick)
     res: dict[str, Any] = {"grid": grid, "radii": radii,
                            "build_or_load_s": time.perf_counter() - t0}

@@ -2,7 +2,7 @@
 table reproduces the exact distance at its nodes, the blended link field is continuous and
 far more accurate 3-40 cm from the link than the plain extension, its gradient follows the
 exact one, and every query path (query, link_sdf, link_minima, filter_points) evaluates the
-same function. Small tables of one or two links (the full ones take ~2 min to build)."""
+same function. Small tables of one or two links (the full ones take ~2 min per robot to build)."""
 
 from __future__ import annotations
 

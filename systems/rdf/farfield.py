@@ -129,8 +129,8 @@ def _directions(g: int) -> np.ndarray:
     return out
 
 
-def build_far_field(mesh: trimesh.Trimesh, norm: Normalisation, grid: int = 25,
-                    radii: int = 64, reach: float = REACH, sdf: MeshSdf | None = None
+def build_far_field(mesh: trimesh.Trimesh, norm: Normalisation, grid: int = 33,
+                    radii: int = 80, reach: float = REACH, sdf: MeshSdf | None = None
                     ) -> FarField:
     """The shell tables of ``mesh`` (its own frame, metres) for normalisation ``norm``:
     6 G^2 R exact distance queries (~25 us each with libigl)."""
@@ -167,7 +167,7 @@ def blend(r: np.ndarray, x: np.ndarray, v_fit: np.ndarray, g_fit: np.ndarray,
 
 
 def load_or_build(mesh: trimesh.Trimesh, norm: Normalisation, key: str, folder: Path | None,
-                  grid: int = 25, radii: int = 64) -> FarField:
+                  grid: int = 33, radii: int = 80) -> FarField:
     """The far field of a mesh, cached as ``<folder>/farfield_v<VERSION>_<tag>_G<grid>_R<radii>
     .npz`` (``tag``: a hash of ``key``, the repaired mesh's hash, the normalisation and the
     layout constants; folder None: not cached)."""
@@ -256,12 +256,13 @@ class FarFieldMixin:
     """The far-field methods of :class:`~.robot.RobotRdf` (``far_fields``: {mesh index:
     FarField}; ``weights``, ``_sdfs``, ``projection``, ``tau`` of the robot)."""
 
-    def with_far_field(self, grid: int = 25, radii: int = 64,
+    def with_far_field(self, grid: int = 33, radii: int = 80,
                        cache: str | Path | None | bool = True) -> RobotRdf:
-        """A copy whose link fields blend, beyond the training ball, into the exact far
-        field of :mod:`.farfield` (the exact mesh distance on a spherical shell grid of
-        6 grid^2 radii nodes per mesh, trilinear; built on first use, ~2 s per mesh and
-        25^3 nodes, cached as npz in ``cache``: True = <URA cache>/rdf/, a folder, or
+        """A copy whose link fields blend, farther than D0 + D1 = 3 cm from the surface, into
+        the exact far field of :mod:`.farfield` (the exact mesh distance on a spherical grid of
+        6 grid^2 radii nodes per mesh, trilinear; built on first use, ~25 us per node with
+        libigl: ~13 s per mesh at the default 523k nodes, 6.3 MB of float32 per mesh
+        cached as npz in ``cache``: True = <URA cache>/rdf/, a folder, or
         False/None = not cached). Spherical extension only. Its conservative queries need
         :meth:`calibrate_margins` first (the stored margins are for the plain field)."""
         if self.projection != "sphere":

@@ -247,7 +247,7 @@ class RobotRdf(LinkMinimaMixin, FarFieldMixin):
         self._margins = (np.asarray(margins, float).copy() if margins is not None
                          else stored_margins(weights, self.link_names, projection, tau)
                          if not (self.cp_fields or far_fields) else None)
-        # exact far fields beyond the training ball (:mod:`.farfield`), {mesh index: table}:
+        # exact far fields away from the surface (:mod:`.farfield`), {mesh index: table}:
         # every pair evaluation blends into them; the compiled link_minima kernel (whose
         # bound tables follow the plain extension) is then not used
         self.far_fields = dict(far_fields or {})
