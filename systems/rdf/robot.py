@@ -26,7 +26,7 @@ from .cp import CPField, fit_link_cp, select_rank
 from .errors import MissingWeightsError, RdfInputError, WeightsMismatchError
 from .farfield import FarField, FarFieldMixin, FarFieldPairs
 from .fast import PairEvaluator
-from .kinematics import PRISMATIC, REVOLUTE, WELD, KinematicTree
+from .kinematics import PRISMATIC, KinematicTree, kinematic_tree_from_plant
 from .link import DEFAULT_TAU, LinkSdf, SdfBatch, _check_points
 from .margins import CALIBRATION_POINTS, CALIBRATION_SEED, calibrate_weights, stored_margins
 from .meshes import geometry_hash
@@ -111,69 +111,6 @@ class RdfQueryResult:
             out["gradient_q"] = np.take_along_axis(
                 self.gradient_q, idx[..., None, None], axis=2)[:, :, 0]
         return out
-
-
-def kinematic_tree_from_plant(plant, instance, controlled: Sequence[str]) -> KinematicTree:
-    """The numpy kinematic tree of one model instance of a finalized ``MultibodyPlant``.
-
-    ``controlled`` names the joints that form q (in that order); all other single-dof joints
-    are held at their default positions. Supports weld, revolute and prismatic joints.
-    """
-    joints = [plant.get_joint(j) for j in plant.GetJointIndices(instance)]
-    by_child = {j.child_body().index(): j for j in joints}
-    bodies = [plant.get_body(b) for b in plant.GetBodyIndices(instance)]
-    world = plant.world_body().index()
-
-    def depth(b) -> int:
-        k, idx = 0, b.index()
-        while idx in by_child and by_child[idx].parent_body().index() != world:
-            idx = by_child[idx].parent_body().index()
-            k += 1
-        return k
-
-    bodies.sort(key=lambda b: (depth(b), int(b.index())))
-    pos = {b.index(): i for i, b in enumerate(bodies)}
-    names = list(controlled)
-    missing = [n for n in names if not any(j.name() == n for j in joints)]
-    if missing:
-        raise RdfInputError(f"controlled joints {missing} are not in the model instance")
-    n = len(bodies)
-    parent = np.full(n, -1)
-    jtype = np.zeros(n, int)
-    x_pf = np.tile(np.eye(4), (n, 1, 1))
-    x_mb = np.tile(np.eye(4), (n, 1, 1))
-    x_fm0 = np.tile(np.eye(4), (n, 1, 1))
-    axis = np.zeros((n, 3))
-    q_index = np.full(n, -1)
-    q_fixed = np.zeros(n)
-    for i, b in enumerate(bodies):
-        j = by_child.get(b.index())
-        if j is None:
-            raise RdfInputError(f"body {b.name()!r} has no inboard joint in its instance")
-        pb = j.parent_body().index()
-        if pb != world:
-            if pb not in pos:
-                raise RdfInputError(f"joint {j.name()!r} attaches to another model instance")
-            parent[i] = pos[pb]
-        x_pf[i] = j.frame_on_parent().GetFixedPoseInBodyFrame().GetAsMatrix4()
-        x_mb[i] = j.frame_on_child().GetFixedPoseInBodyFrame().inverse().GetAsMatrix4()
-        kind = j.type_name()
-        if kind == "weld":
-            jtype[i] = WELD
-            x_fm0[i] = j.X_FM().GetAsMatrix4()
-        elif kind in ("revolute", "prismatic"):
-            jtype[i] = REVOLUTE if kind == "revolute" else PRISMATIC
-            ax = j.revolute_axis() if kind == "revolute" else j.translation_axis()
-            axis[i] = np.asarray(ax, float) / np.linalg.norm(ax)
-            if j.name() in names:
-                q_index[i] = names.index(j.name())
-            else:
-                q_fixed[i] = float(j.default_positions()[0])
-        else:
-            raise RdfInputError(f"joint {j.name()!r} of type {kind!r} is not supported "
-                                "(weld, revolute and prismatic are)")
-    return KinematicTree([b.name() for b in bodies], parent, jtype, x_pf, x_mb, x_fm0, axis,
-                         q_index, q_fixed, len(names))
 
 
 class RobotRdf(LinkMinimaMixin, FarFieldMixin):
