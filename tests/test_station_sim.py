@@ -87,8 +87,10 @@ def test_ports_named_per_robot(scenario) -> None:
     station = make_station(scenario)
     outputs = {station.get_output_port(i).get_name() for i in range(station.num_output_ports())}
     inputs = {station.get_input_port(i).get_name() for i in range(station.num_input_ports())}
-    assert outputs == {f"panda.{p}" for p in ROBOT_OUTPUTS}
-    assert inputs == {"panda.position_command"}
+    # per robot, plus the plant's body kinematics and external forces, once
+    assert outputs == {f"panda.{p}" for p in ROBOT_OUTPUTS} | {"body_poses",
+                                                               "body_spatial_velocities"}
+    assert inputs == {"panda.position_command", "applied_spatial_force"}
     assert station.GetOutputPort("panda.state_estimated").size() == 14
 
 
