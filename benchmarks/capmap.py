@@ -36,6 +36,7 @@ where that module exists (else null).
 
 from __future__ import annotations
 
+import os
 import resource
 import time
 from typing import Any
@@ -260,6 +261,8 @@ def _summary(spec, quick: bool, reach: dict, counts: dict, numpy_base: dict, man
         "map": spec.key(),
         "poses": spec.n_voxels * spec.poses_per_voxel,
         "numba_threads": numpy_base["numba_threads"],
+        # set to PASSIVE by the capmaps kernels unless the caller chose (see _kernels_ur)
+        "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
         "timing": "wall clock (perf_counter), numba kernels on numba_threads threads "
                   "(speedup_vs_numpy: one thread each)",
         "reach_poses_per_s": poses_per_s,
