@@ -6,7 +6,9 @@ PYTHON ?= python3
 VENV ?= .venv
 OUT ?= out
 SCENARIO ?= dual_panda_pick_place
-PYTEST_ARGS ?=
+# one pytest worker per CPU (pytest-xdist), a test file per worker at a time: the default run
+# takes about half the time on two cores. PYTEST_ARGS= runs serially.
+PYTEST_ARGS ?= -n auto --dist loadfile
 LOCK := requirements.lock
 PIP_TOOLS := pip-tools==7.7.0
 BIN := $(VENV)/bin
