@@ -347,7 +347,9 @@ def _entries() -> list[ModelInfo]:
         ModelInfo(
             "ur5",
             "Universal Robots UR5, 6-DoF arm (world weld of the URDF removed)",
-            "the arm of ur5_omni; no scenario drives the UR5 on its own",
+            "the cable warehouse's arm (scenarios warehouse_fill, warehouse_unload; thesis "
+            "Sec. 1.5), capability maps (ura capmap, thesis Sec. 3.4), the arm of ur5_omni and "
+            "of harness_cell",
             erd_src,
             "arm",
             {"ur5": "ur5"},
