@@ -152,3 +152,87 @@ def test_every_query_path_evaluates_the_far_field(far):
     _, keep = far.filter_points(Q_HOME, p, 0.02)
     np.testing.assert_array_equal(keep, res.min_distance[0] > 0.02)
     assert far.margins is None  # the plain field's stored margins do not apply
+
+
+@pytest.fixture(scope="module")
+def calibrated(plain, tables) -> tuple[RobotRdf, dict]:
+    """A far-field robot (the same small tables) with near margins (5000 points per mesh) and
+    far margins (20000 points 3-40 cm from each of the LINKS' meshes) calibrated."""
+    r = RobotRdf(plain.robot_name, plain.weights, plain.tree, plain.joint_names,
+                 far_fields=tables)
+    return r, r.calibrate_margins(n=5000, far_n=20_000)
+
+
+def test_conservative_far_field_is_one_sided(calibrated):
+    """Issue 20 (B1): the far field's trilinear interpolant overestimates beyond 3 cm (the
+    dangerous side); with its calibrated far margin the conservative query overestimates by
+    at most 0.1 mm on fresh held-out points 3-40 cm from the link (the margin is calibrated
+    to leave at most 0.05 mm on its own points; 0.1 mm allows for the fresh draw's tail),
+    and beyond the margins' transition (D0 + 2 D1 + delta_near + 5 mm) it gives up little
+    more than the far field's own error (not the near margin, 5-15 mm)."""
+    far, recs = calibrated
+    x_wl = far.link_poses(Q_HOME)
+    for li, name in enumerate(LINKS):
+        rec = recs[name]["far_field_margin"]
+        assert rec is not None and rec["n"] == 20_000
+        assert far.far_margins[name] < far.margins[name]
+        mesh = far.link_mesh(name)
+        h = sample_heldout(mesh, MeshSdf(mesh), 1000, 3000,
+                           np.random.default_rng(SEED + 21 + li))
+        sel = (h.f > 0.03) & (h.f <= 0.40)
+        k = far.link_names.index(name)
+        p_w = h.p[sel] @ x_wl[k][:3, :3].T + x_wl[k][:3, 3]
+        f_ex = h.f[sel]
+        f_plain = far.query(Q_HOME, p_w).distance[0, k]
+        f_cons = far.query(Q_HOME, p_w, conservative=True).distance[0, k]
+        assert np.max(f_plain - f_ex) > 1e-4, name  # the uncorrected far field overshoots
+        assert np.max(f_cons - f_ex) <= 1e-4, (name, np.max(f_cons - f_ex))
+        beyond = f_ex > D0 + 2 * D1 + far.margins[name] + 0.005  # the far margin alone
+        under = (f_ex - f_cons)[beyond]
+        # there it underestimates by at most the far margin + the coarse test table's own
+        # interpolation error (< 5 % of the distance), typically far less than the near
+        # margin would cost
+        assert np.all(under <= far.far_margins[name] + 0.05 * f_ex[beyond]), name
+        assert np.median(under) < 0.25 * far.margins[name], (name, np.median(under))
+
+
+def test_conservative_far_gradient_and_minima(calibrated):
+    """The conservative gradient is the field's gradient times the shift's slope d f_c / d f
+    (measured by central differences of both fields, 1e-6 m, at points 2-8 cm from the
+    links, where the margin changes from the near one to the far one; the far field's own
+    gradient is its interpolated exact gradient, not the interpolant's derivative, so the
+    slope is compared, not the raw derivative), and conservative link_minima == the per-link
+    minimum of the conservative query."""
+    far, _ = calibrated
+    rng = np.random.default_rng(SEED + 31)
+    p = workspace_cloud(far, Q_HOME, rng, n_env=1500, n_near=40)
+    res = far.query(Q_HOME, p, conservative=True)
+    plain_res = far.query(Q_HOME, p)
+    ks = [far.link_names.index(n) for n in LINKS]
+    d = res.distance[0, ks]
+    pick = np.argwhere((d > 0.02) & (d < 0.08))[:60]
+    assert len(pick) >= 10
+    h = 1e-6
+    slopes = []
+    for row, j in pick:
+        k = ks[row]
+
+        def fd(cons: bool, k=k, j=j) -> np.ndarray:
+            return np.array([(far.query(Q_HOME, p[j] + h * e, conservative=cons).distance[0, k, 0]
+                              - far.query(Q_HOME, p[j] - h * e, conservative=cons
+                                          ).distance[0, k, 0]) / (2 * h) for e in np.eye(3)])
+
+        fc, fp = fd(True), fd(False)
+        slope = fc @ fp / (fp @ fp)
+        slopes.append(slope)
+        np.testing.assert_allclose(fc, slope * fp, rtol=0, atol=1e-4)  # FD rounding ~1e-9/h
+        np.testing.assert_allclose(res.gradient_p[0, k, j], slope * plain_res.gradient_p[0, k, j],
+                                   rtol=0, atol=1e-4)
+    assert max(slopes) > 1.05  # some points lie where the margin changes
+    m = far.link_minima(Q_HOME, p, 0.3, conservative=True)
+    dense = res.distance[0]
+    for k in ks:
+        want = dense[k].min()
+        if want <= 0.3:
+            np.testing.assert_allclose(m.distance[k], want, rtol=0, atol=1e-12)
+            assert m.index[k] == int(np.argmin(dense[k]))

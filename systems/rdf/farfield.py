@@ -33,7 +33,23 @@ centimetres:
 
 Interpolation error: the exact SDF is smooth away from the medial axis with curvature
 <= 1/d, so the relative error of the trilinear interpolant is ~ (h/d)^2/8 with h the node
-spacing at distance d (it overestimates where the field is convex, i.e. mostly).
+spacing at distance d (it overestimates where the field is convex, i.e. mostly: the review
+of issue 20 measured f - f_exact > 0 on 84-95 % of the held-out points beyond 3 cm, by up
+to 0.55-0.93 mm with the default tables).
+
+One-sided far field (the conservative queries): a second per-mesh margin delta_far is
+calibrated like the near-surface one (:func:`~.margins.one_sided_margin`: f - delta_far <=
+f_exact on >= 99.9 % with 99 % confidence, and no calibration point left overestimated by
+more than :data:`FAR_EXCESS` = 0.05 mm) on :data:`FAR_CALIBRATION_POINTS` normal-offset
+points per mesh whose exact distance is in (D0 + D1, 40 cm] (seed
+:data:`FAR_CALIBRATION_SEED` + mesh index). The conservative field is
+f_c = f - delta(f) with (:func:`conservative_shift`) delta(f) = delta_n + w (delta_far -
+delta_n), delta_n = max(delta_near, delta_far), w = S((f - D0 - D1 - delta_n) / D1): the
+near margin wherever f <= D0 + D1 + delta_n (every point within D0 + D1 of the surface
+whose overestimate the near margin bounds has f there), the far margin beyond
+D0 + D1 + delta_n + D1; f_c is strictly increasing in f (slope 1 + (delta_n - delta_far)
+S' / D1 >= 1), so a link's argmin and the sign of its gradient are unchanged and the
+conservative gradient is that slope times f's.
 """
 
 from __future__ import annotations
@@ -54,14 +70,19 @@ from .model import Normalisation
 if TYPE_CHECKING:
     from .robot import RobotRdf
 
-__all__ = ["D0", "D1", "R_MIN", "FarField", "FarFieldPairs", "blend", "build_far_field",
-           "load_or_build"]
+__all__ = ["D0", "D1", "FAR_CALIBRATION_POINTS", "FAR_CALIBRATION_SEED", "FAR_EXCESS", "R_MIN",
+           "FarField", "FarFieldPairs", "blend", "build_far_field", "conservative_shift",
+           "far_points", "load_or_build"]
 
 R_MIN = 0.005  # the tables' smallest normalised radius (radial coordinate t = log r)
 D0 = 0.015  # [m] the fit alone within D0 of the surface
 D1 = 0.015  # [m] blending width: the table alone beyond D0 + D1
 REACH = 0.6  # [m] the table reaches this far beyond the ball; radial extension beyond
 VERSION = 4  # of the tables' layout (part of the cache file name)
+FAR_CALIBRATION_SEED = 525_252  # + mesh index (not the near margins', bench's or tests' seed)
+FAR_CALIBRATION_POINTS = 50_000  # far calibration points per mesh
+FAR_BAND = (D0 + D1, 0.40)  # [m] exact distance of the far calibration points
+FAR_EXCESS = 5e-5  # [m] largest calibration overestimate left by the far margin
 
 
 @dataclass
@@ -164,6 +185,27 @@ def blend(r: np.ndarray, x: np.ndarray, v_fit: np.ndarray, g_fit: np.ndarray,
     grad_b = (db * scale / D1)[:, None] * g_far
     dv = v_far - v_fit
     return v_fit + b * dv, g_fit + b[:, None] * (g_far - g_fit) + dv[:, None] * grad_b
+
+
+def conservative_shift(f: np.ndarray, delta_near: np.ndarray | float,
+                       delta_far: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+    """The one-sided far-field correction (see the module docstring): f_c = f - delta(f) [m]
+    and its slope d f_c / d f (both shaped like the broadcast of f [m], delta_near and
+    delta_far [m], the per-link margins)."""
+    dn = np.maximum(delta_near, delta_far)
+    w, dw = _smooth((f - (D0 + D1 + dn)) / D1)
+    return f - dn - w * (delta_far - dn), 1.0 + (dn - delta_far) * dw / D1
+
+
+def far_points(mesh: trimesh.Trimesh, sdf: MeshSdf, n: int, rng: np.random.Generator
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """n points (n, 3) [m] of the mesh's frame whose exact distance (n,) [m] lies in
+    :data:`FAR_BAND` (3-40 cm): normal offsets of area-uniform surface points
+    (:mod:`.accuracy`'s sampler)."""
+    from .accuracy import _offset_samples
+
+    h = _offset_samples(mesh, sdf, FAR_BAND[0], FAR_BAND[1], n, rng)
+    return h.p, h.f
 
 
 def load_or_build(mesh: trimesh.Trimesh, norm: Normalisation, key: str, folder: Path | None,
@@ -309,5 +351,23 @@ class FarFieldMixin:
                                    lambda p, i=i: self._mesh_field(i, p)[0], n, seed + i)
             rec.update(projection=self.projection, tau=float(self.tau),
                        order=int(m.model.order), far_field=True)
+            recs.append(rec)
+        return recs
+
+    def _calibrate_beyond(self, n: int, seed: int) -> list[dict | None]:
+        """Far margin records (:func:`~.margins.one_sided_margin` with ``excess`` =
+        :data:`FAR_EXCESS`) per mesh with a far field (None for the others), on n points
+        3-40 cm from the mesh (:func:`far_points`) drawn with seed + mesh index."""
+        from .margins import one_sided_margin
+
+        recs: list[dict | None] = []
+        for i, m in enumerate(self.weights.meshes):
+            if i not in self.far_fields:
+                recs.append(None)
+                continue
+            sdf = MeshSdf(m.mesh)
+            p, f = far_points(m.mesh, sdf, n, np.random.default_rng(seed + i))
+            rec = one_sided_margin(self._mesh_field(i, p)[0] - f, excess=FAR_EXCESS)
+            rec.update(seed=int(seed + i), band_m=list(FAR_BAND), far_field=True)
             recs.append(rec)
         return recs

@@ -326,12 +326,20 @@ class LinkMinimaMixin:
     def _conservative_minima(self, q: np.ndarray, p_W: np.ndarray, cut: float,
                              point_mask: np.ndarray | None, project_steps: int) -> LinkMinima:
         """link_minima of f_l - delta_l: the plain minima within cut + max delta (a per-link
-        constant does not move a link's argmin), shifted, and dropped where the shifted
-        minimum exceeds the cutoff."""
+        constant, or the increasing far-field shift of :meth:`_conservative`, does not move
+        a link's argmin), shifted (gradient and Jacobian times the shift's slope), and
+        dropped where the shifted minimum exceeds the cutoff."""
         delta = self._margin_vector()
         m = self.link_minima(q, p_W, cut + float(delta.max()), point_mask, project_steps,
                              conservative=False)
-        m.distance = m.distance - delta
+        if self._far_margins is None:
+            m.distance = m.distance - delta
+        else:
+            fin = np.isfinite(m.distance)
+            dc, slope = self._conservative(np.where(fin, m.distance, 0.0)[:, None])
+            m.distance = np.where(fin, dc[:, 0], m.distance)
+            k = np.where(fin, slope[:, 0], 1.0)
+            m.gradient_p, m.jacobian_q = m.gradient_p * k[:, None], m.jacobian_q * k[:, None]
         drop = m.found & (m.distance > cut)
         if drop.any():
             m.distance[drop], m.index[drop] = np.inf, -1

@@ -24,7 +24,14 @@ import trimesh
 
 from .cp import CPField, fit_link_cp, select_rank
 from .errors import MissingWeightsError, RdfInputError, WeightsMismatchError
-from .farfield import FarField, FarFieldMixin, FarFieldPairs
+from .farfield import (
+    FAR_CALIBRATION_POINTS,
+    FAR_CALIBRATION_SEED,
+    FarField,
+    FarFieldMixin,
+    FarFieldPairs,
+    conservative_shift,
+)
 from .fast import PairEvaluator
 from .kinematics import PRISMATIC, KinematicTree, kinematic_tree_from_plant
 from .link import DEFAULT_TAU, LinkSdf, SdfBatch, _check_points
@@ -188,6 +195,9 @@ class RobotRdf(LinkMinimaMixin, FarFieldMixin):
         # every pair evaluation blends into them; the compiled link_minima kernel (whose
         # bound tables follow the plain extension) is then not used
         self.far_fields = dict(far_fields or {})
+        # one-sided far-field margins (L,) [m] (:func:`~.farfield.conservative_shift`; set
+        # by calibrate_margins; None: the conservative queries subtract the near ones)
+        self._far_margins: np.ndarray | None = None
         if self.far_fields:
             self._pairs = FarFieldPairs(self._batch, [self.far_fields.get(
                 weights.links[n][0]) for n in self.link_names])
@@ -342,18 +352,47 @@ class RobotRdf(LinkMinimaMixin, FarFieldMixin):
                 "first (or load the stored weights with the default evaluator)")
         return self._margins
 
-    def calibrate_margins(self, n: int = CALIBRATION_POINTS, seed: int = CALIBRATION_SEED
-                          ) -> dict[str, dict]:
+    def calibrate_margins(self, n: int = CALIBRATION_POINTS, seed: int = CALIBRATION_SEED,
+                          far_n: int = FAR_CALIBRATION_POINTS,
+                          far_seed: int = FAR_CALIBRATION_SEED) -> dict[str, dict]:
         """Calibrate the safety margins of this evaluator (projection, tau, CP fields) on n
         near-surface points per mesh (:func:`~.margins.calibrate_weights`, ~5 s per 1e5
         points and mesh) and use them from now on (in memory; the stored ones are written
-        by :func:`~.weights.train_robot`). Returns {link: margin record}."""
+        by :func:`~.weights.train_robot`). With a far field, also the one-sided far margins
+        on far_n points 3-40 cm from each mesh with a table (:mod:`.farfield`; record key
+        ``far_field_margin``). Returns {link: margin record}."""
         recs = (self._calibrate_far(n, seed) if self.far_fields else
                 calibrate_weights(self.weights, self.projection, self.tau, n, seed,
                                   self.cp_fields))
         per = {name: recs[self.weights.links[name][0]] for name in self.link_names}
         self._margins = np.array([per[n]["margin_m"] for n in self.link_names])
+        if self.far_fields:
+            far = self._calibrate_beyond(far_n, far_seed)
+            fm = []
+            for name, m in zip(self.link_names, self._margins, strict=True):
+                rec = far[self.weights.links[name][0]]
+                per[name] = dict(per[name], far_field_margin=rec)
+                fm.append(m if rec is None else rec["margin_m"])
+            self._far_margins = np.array(fm)
         return per
+
+    @property
+    def far_margins(self) -> dict[str, float] | None:
+        """{link: delta_far [m]}: the one-sided far-field margins of the conservative
+        queries beyond 3 cm (:func:`~.farfield.conservative_shift`), or None where none are
+        calibrated (no far field, or calibrate_margins not called)."""
+        if self._far_margins is None:
+            return None
+        return {n: float(m) for n, m in zip(self.link_names, self._far_margins, strict=True)}
+
+    def _conservative(self, d: np.ndarray) -> tuple[np.ndarray, np.ndarray | float]:
+        """The conservative distances of d (..., L, P) [m] (link axis -2) and the slope
+        d f_c / d f (same shape, or 1.0): f - delta_l, or with calibrated far margins the
+        distance-dependent shift of :func:`~.farfield.conservative_shift`."""
+        delta = self._margin_vector()
+        if self._far_margins is None:
+            return d - delta[:, None], 1.0
+        return conservative_shift(d, delta[:, None], self._far_margins[:, None])
 
     def link_metrics(self, name: str) -> dict:
         """Training metrics of the link's mesh (held-out errors [m])."""
@@ -389,10 +428,13 @@ class RobotRdf(LinkMinimaMixin, FarFieldMixin):
         material point at p per unit q_k). A 1-D q still gives C = 1.
 
         ``conservative=True``: each link's distance is f_l - delta_l (:attr:`margins`, the
-        one-sided safety margin; gradients unchanged).
+        one-sided safety margin; gradients unchanged); with a far field whose margins are
+        calibrated, f_l - delta_l(f_l) (:attr:`far_margins` beyond 3 cm,
+        :func:`~.farfield.conservative_shift`; gradients times its slope).
         """
         q2, _ = self._check_q(q)
-        delta = self._margin_vector() if conservative else None
+        if conservative:
+            self._margin_vector()
         p = _check_points(p_W, "p_W")
         if len(p) == 0:
             raise RdfInputError("p_W is an empty point cloud (P = 0)")
@@ -412,10 +454,13 @@ class RobotRdf(LinkMinimaMixin, FarFieldMixin):
         link = np.repeat(np.arange(L), C * P)  # link-major, as PairEvaluator wants
         d, g_m = ev.evaluate_x(link, x.reshape(3, L * C * P))
         d = d.reshape(L, C, P).transpose(1, 0, 2)
-        if delta is not None:
-            d = d - delta[None, :, None]
+        slope: np.ndarray | float = 1.0
+        if conservative:
+            d, slope = self._conservative(d)
         # world gradients R g_M, (C, L, P, 3)
         g_w = (rot @ g_m.reshape(3, L, C, P).transpose(2, 1, 0, 3)).transpose(0, 1, 3, 2)
+        if not np.isscalar(slope):
+            g_w = g_w * np.asarray(slope)[..., None]
         gq = None
         if gradient_q:
             gq = np.zeros((C, L, P, self.nq))
