@@ -10,7 +10,14 @@ from ura.systems.rdf import RobotRdf
 from ura.systems.rdf import baselines as bl
 from ura.systems.rdf.accuracy import sample_heldout
 from ura.systems.rdf.meshes import MeshSdf
-from ura.systems.rdf.tables import THESIS_TABLE_3_7, RobotExact, env_points, table_3_7
+from ura.systems.rdf.tables import (
+    THESIS_TABLE_3_6,
+    THESIS_TABLE_3_6_NOTES,
+    THESIS_TABLE_3_7,
+    RobotExact,
+    env_points,
+    table_3_7,
+)
 
 LINK = "panda_link4"
 SEED = 63_000
@@ -92,3 +99,23 @@ def test_table_3_7_rows_carry_the_thesis_values(rdf):
         assert np.isfinite(r["mae_mm"]) and r["time_ms"] > 0
         assert r["thesis"]["mae_mm"] == THESIS_TABLE_3_7[(m, "L")][1]
     assert by["rdf_to_point"]["mae_mm"] < by["sphere_to_point"]["mae_mm"]
+    # issue 20 (B2): our voxel row is a link SDF grid, the thesis's beside it Sphere-to-Voxel
+    assert "SDF" in by["voxel"]["label"]
+    assert by["voxel"]["thesis_label"].startswith("Sphere-to-Voxel")
+    assert all(r["label"] and r["thesis_label"] for r in rows)
+
+
+def test_thesis_table_notes_match_the_printed_values():
+    """The Table 3.6 rows noted as inconsistent are exactly those whose printed spherical max
+    is below the mean (plus the order-16 speed-up that disagrees with its times by > 2x);
+    the thesis's Sphere-to-Sphere rows (L/M/H) are carried with its values."""
+    bad = {(o, n, col) for o, rows in THESIS_TABLE_3_6.items() for n, r in rows.items()
+           for col, k in (("spherical", 0), ("ellipsoidal", 3))
+           if r is not None and r[k] < r[k + 1]}
+    assert bad == {(8, 1000, "spherical"), (8, 10000, "spherical"), (8, 1000000, "spherical"),
+                   (8, 10000, "ellipsoidal")}
+    for o, n, col in bad:
+        assert f"{col} max" in THESIS_TABLE_3_6_NOTES[o, n]
+    assert {k for k in THESIS_TABLE_3_6_NOTES if k[0] == 8} == {(o, n) for o, n, _ in bad}
+    assert THESIS_TABLE_3_7[("sphere_to_sphere", "L")][1:] == (105, 32, 0.1)
+    assert THESIS_TABLE_3_7[("sphere_to_sphere", "H")][1:] == (21, 1, 2.9)

@@ -21,6 +21,22 @@ of all the points at one configuration (forward kinematics included, best of sev
 Resolution of the spheres: the thesis counts 9 links, the RDF's Panda has 11 mesh links, so
 the low sphere set has 11 (one per link); spheres and Chamfer points are allotted to the
 links by surface area.
+
+What is compared (each row's ``label`` and ``thesis_label``, :data:`METHOD_LABELS`): our
+``voxel`` row is a voxel grid of each LINK's exact SDF (trilinear) queried at points; the
+thesis's row beside it is its Sphere-to-Voxel method (robot spheres against a voxelised
+table), a different pairing with the same primitive. The thesis's Sphere-to-Sphere rows
+(robot spheres against table spheres) have no counterpart here (our environment is
+points): they are listed in ``table_3_7_thesis_only``. Timing: ours is the best of several
+passes on one CPU thread, the thesis's the average of its runs on a GPU (Table 3.6: "averaged
+over 1000 runs"), so time ratios between the two columns are not like for like.
+
+Thesis Table 3.6 as printed: at order 8 the spherical rows N = 1e3, 1e4 and 1e6 give a
+maximum error below the mean (3.74e-3 < 2.36e-2, 3.70e-3 < 2.32e-2, 5.69e-3 < 2.29e-2),
+impossible for one set of errors: apparently an exponent typo (e-3 for e-2); the ellipsoidal
+row N = 1e4 too (2.03e-2 < 2.23e-2); and the speed-up
+column's 1.0x at order 16, N = 1e3 disagrees with its own times (1.64 / 0.47 = 3.5x). The
+values are kept as printed (:data:`THESIS_TABLE_3_6_NOTES`).
 """
 
 from __future__ import annotations
@@ -35,7 +51,8 @@ from scipy.spatial import cKDTree
 from . import baselines as bl
 from .meshes import MeshSdf
 
-__all__ = ["THESIS_TABLE_3_6", "THESIS_TABLE_3_7", "table_3_6", "table_3_7", "thesis_tables"]
+__all__ = ["METHOD_LABELS", "THESIS_TABLE_3_6", "THESIS_TABLE_3_6_NOTES", "THESIS_TABLE_3_7",
+           "table_3_6", "table_3_7", "thesis_tables"]
 
 # Table 3.6: order -> N -> (sphere max, mean [m], time [ms], ellipsoid max, mean, time)
 THESIS_TABLE_3_6 = {
@@ -48,6 +65,14 @@ THESIS_TABLE_3_6 = {
          10000: (5.02e-2, 2.02e-2, 1.66, 4.60e-2, 3.79e-2, 2.08),
          1000000: None},  # OOM in the thesis
 }
+# (order, N) -> what is inconsistent in the printed row (values kept as printed)
+THESIS_TABLE_3_6_NOTES = {
+    (8, 1000): "spherical max 3.74e-3 < mean 2.36e-2: apparent exponent typo",
+    (8, 10000): ("spherical max 3.70e-3 < mean 2.32e-2: apparent exponent typo; ellipsoidal "
+                 "max 2.03e-2 < mean 2.23e-2"),
+    (8, 1000000): "spherical max 5.69e-3 < mean 2.29e-2: apparent exponent typo",
+    (16, 1000): "printed speed-up 1.0x, its times give 1.64 / 0.47 = 3.5x",
+}
 # Table 3.7: (method, resolution) -> (robot / table primitives, MAE [mm], std [mm], time [ms])
 THESIS_TABLE_3_7 = {
     ("point_to_point", "L"): ("2700/500 pts/pts", 23, 15, 0.9),
@@ -56,6 +81,10 @@ THESIS_TABLE_3_7 = {
     ("sphere_to_point", "L"): ("9/500 sph/pts", 47, 30, 0.4),
     ("sphere_to_point", "M"): ("45/1000 sph/pts", 10, 7, 1.8),
     ("sphere_to_point", "H"): ("90/1500 sph/pts", 6, 5, 5.2),
+    ("sphere_to_sphere", "L"): ("9/18 sph/sph", 105, 32, 0.1),  # thesis only (no points)
+    ("sphere_to_sphere", "M"): ("45/36 sph/sph", 34, 11, 1.1),
+    ("sphere_to_sphere", "H"): ("90/72 sph/sph", 21, 1, 2.9),
+    # the thesis's Sphere-to-Voxel (beside our link voxel-SDF rows: see METHOD_LABELS)
     ("voxel", "L"): ("9/61 sph/vox", 131, 39, 0.3),
     ("voxel", "M"): ("45/2284 sph/vox", 22, 10, 2.8),
     ("voxel", "H"): ("90/19355 sph/vox", 19, 17, 32.6),
@@ -66,6 +95,18 @@ THESIS_TABLE_3_7 = {
     ("rdf_to_point", "M"): ("N=12/1000", 6, 1, 1.1),
     ("rdf_to_point", "H"): ("N=16/1500", 4, 1, 1.9),
 }
+# method -> (what our row measures, the thesis's row beside it)
+METHOD_LABELS = {
+    "point_to_point": ("Chamfer: robot surface points to points", "Point-to-Point (Chamfer)"),
+    "sphere_to_point": ("inscribed robot spheres to points", "Sphere-to-Point [3]"),
+    "voxel": ("voxel grid of each link's exact SDF (trilinear) to points",
+              "Sphere-to-Voxel [6]: robot spheres to a voxelised table (not the same pairing)"),
+    "segment_to_point": ("one fitted capsule per link to points", "Segment-to-Point [96]"),
+    "rdf_to_point": ("RDF (Bernstein link SDFs) to points", "RDF-to-Point [55]"),
+    "rdf_far_field_to_point": ("RDF blended into the exact far field to points",
+                               "(not in the thesis)"),
+}
+THESIS_ONLY = ("sphere_to_sphere",)  # thesis rows without a counterpart (our env is points)
 RESOLUTIONS = {  # resolution -> env points, Chamfer robot points, spheres, voxel h [m], order
     "L": (500, 2700, 11, 0.02, 8),
     "M": (1000, 9000, 45, 0.01, 12),
@@ -146,7 +187,8 @@ def table_3_6(load: Callable[[int, str], Any], q: np.ndarray, orders: tuple[int,
             row["thesis"] = None if th is None else {
                 "sphere": {"max_m": th[0], "mean_m": th[1], "time_ms": th[2]},
                 "ellipsoid": {"max_m": th[3], "mean_m": th[4], "time_ms": th[5]},
-                "speedup": th[5] / th[2]}
+                "speedup": th[5] / th[2],
+                "note": THESIS_TABLE_3_6_NOTES.get((order, n))}
             rows.append(row)
     return rows
 
@@ -224,7 +266,9 @@ def _per_link_min(rdf, q: np.ndarray, fns: list, p_W: np.ndarray) -> np.ndarray:
 
 def _row(method: str, res: str, label: str, n_env: int, err: np.ndarray, ms: float) -> dict:
     th = THESIS_TABLE_3_7.get((method, res), (None, None, None, None))
-    return {"method": method, "resolution": res, "primitives": label, "env_points": n_env,
+    ours, theirs = METHOD_LABELS.get(method, (method, None))
+    return {"method": method, "resolution": res, "label": ours, "thesis_label": theirs,
+            "primitives": label, "env_points": n_env,
             "mae_mm": float(np.abs(err).mean() * 1e3), "std_mm": float(err.std() * 1e3),
             "std_abs_mm": float(np.abs(err).std() * 1e3),
             "max_abs_mm": float(np.abs(err).max() * 1e3),
@@ -265,18 +309,21 @@ def table_3_7(load: Callable[[int], Any], q_list: np.ndarray, resolutions: tuple
             for m, (lab, v) in models.items()}
         evals["segment_to_point"] = (f"{len(caps)} seg",
                                      lambda q, p: _per_link_min(base, q, caps, p))
+        owner: dict[str, Any] = {}  # method -> the RobotRdf whose FK cache its timing clears
         if rdf is not None:
             evals["rdf_to_point"] = (f"N={order}", lambda q, p, r=rdf: r.distance(q, p)[0])
+            owner["rdf_to_point"] = rdf
             if not quick:  # the exact far field beyond 1.5-3 cm (not in the thesis)
                 rf = rdf.with_far_field()
                 evals["rdf_far_field_to_point"] = (f"N={order} + far field",
                                                    lambda q, p, r=rf: r.distance(q, p)[0])
+                owner["rdf_far_field_to_point"] = rf
         for method, (label, fn) in evals.items():
             err = np.concatenate([fn(q, p) - f for q, (p, f) in zip(q_list, envs,
                                                                      strict=True)])
-            p0 = envs[0][0]
+            p0, r_own = envs[0][0], owner.get(method)
 
-            def one(fn=fn, p0=p0, r=rdf) -> None:
+            def one(fn=fn, p0=p0, r=r_own) -> None:
                 if r is not None:
                     r.clear_cache()
                 fn(q_list[0], p0)
@@ -321,11 +368,20 @@ def thesis_tables(quick: bool, q_lo: np.ndarray, q_hi: np.ndarray, base: Any = N
     t1 = time.perf_counter()
     t37 = table_3_7(load, qs[:1] if quick else qs, ("L",) if quick else ("L", "M", "H"),
                     1 if quick else 5, n_env=100 if quick else None, quick=quick)
-    return {"table_3_6": t36, "table_3_7": t37, "table_3_6_s": t1 - t0,
+    thesis_only = [{"method": m, "resolution": r, "thesis_label": "Sphere-to-Sphere [11]",
+                    "thesis": dict(zip(("primitives", "mae_mm", "std_mm", "time_ms"),
+                                       THESIS_TABLE_3_7[m, r], strict=True)),
+                    "note": "robot spheres against table spheres: not reproduced (our "
+                            "environment is points)"}
+                   for m in THESIS_ONLY for r in ("L", "M", "H")]
+    return {"table_3_6": t36, "table_3_7": t37, "table_3_7_thesis_only": thesis_only,
+            "table_3_6_s": t1 - t0,
             "table_3_7_s": time.perf_counter() - t1, "quick": quick,
             "table_3_7_configurations": len(qs[:1] if quick else qs),
             "note": ("errors against the exact signed distance of the repaired meshes "
                      "(libigl); the thesis's Table 3.7 references its densest Chamfer "
                      "model, ours the exact mesh distance (so our H point-to-point row has "
-                     "an error of its own); times: one thread of this CPU, the thesis's on "
-                     "an RTX 4060 Ti GPU")}
+                     "an error of its own); our voxel row is a voxel SDF grid of the links, "
+                     "the thesis's beside it its Sphere-to-Voxel method; times: ours best "
+                     "of several passes on one thread of this CPU, the thesis's averages "
+                     "on an RTX 4060 Ti GPU")}
