@@ -220,11 +220,38 @@ def _banded(rdf, cache: dict, quick: bool) -> dict[str, Any]:
     return res
 
 
+def _conservative_far(rf: Any, heldout: dict, quick: bool) -> dict[str, Any]:
+    """The one-sided far field (issue 20, B1: ``RobotRdf.far_margins``,
+    :func:`ura.systems.rdf.farfield.conservative_shift`) on the held-out points 3-40 cm from
+    each link: the largest overestimate [mm] and the overestimated fraction before and after
+    the correction, and the mean underestimate [mm] it costs (vs the near margin alone)."""
+    from ura.systems.rdf.farfield import conservative_shift
+
+    e, ec, ek = [], [], []
+    for li, name in enumerate(rf.link_names):
+        h = _heldout(rf, name, li, heldout, quick)["held"]
+        sel = (h.f > 0.03) & (h.f <= 0.40)
+        f, fe = rf.link_sdf(name, h.p[sel])[0], h.f[sel]
+        dn = rf.margins[name]
+        e.append(f - fe)
+        ec.append(conservative_shift(f, dn, rf.far_margins[name])[0] - fe)
+        ek.append(f - dn - fe)
+    e, ec, ek = (np.concatenate(v) for v in (e, ec, ek))
+    return {"far_margin_mm": {n: m * 1e3 for n, m in rf.far_margins.items()},
+            "far_3_40cm_overestimated_fraction": float(np.mean(e > 0)),
+            "far_3_40cm_max_overestimate_mm": float(max(e.max(), 0.0) * 1e3),
+            "conservative_far_3_40cm_overestimated_fraction": float(np.mean(ec > 0)),
+            "conservative_far_3_40cm_max_overestimate_mm": float(max(ec.max(), 0.0) * 1e3),
+            "conservative_far_3_40cm_mean_underestimate_mm": float(-ec.mean() * 1e3),
+            "near_margin_only_3_40cm_mean_underestimate_mm": float(-ek.mean() * 1e3)}
+
+
 def _far_field(rdf: Any, heldout: dict, quick: bool, q: np.ndarray, p: np.ndarray,
                passes: int) -> dict[str, Any]:
     """The exact far field (:mod:`ura.systems.rdf.farfield`, ``RobotRdf.with_far_field``):
     its banded errors, goals and margins (calibrated for it like the stored ones: 1e5
-    near-surface points per mesh; quick: a coarse 7 x 7 x 10 table, not cached, and no
+    near-surface points per mesh, plus the one-sided far margins on 5e4 points 3-40 cm per
+    mesh, :func:`_conservative_far`; quick: a coarse 7 x 7 x 10 table, not cached, and no
     margins)
     on the same held-out points, and its query / link_minima times paired with the plain
     field's in the same run."""
@@ -244,6 +271,8 @@ def _far_field(rdf: Any, heldout: dict, quick: bool, q: np.ndarray, p: np.ndarra
               "conservative_max_overestimate_mm", "goals"):
         res[k] = b[k]
     res["far_by_radius"] = b["tails"]["far_by_radius"]
+    if rf.far_margins is not None:
+        res.update(_conservative_far(rf, heldout, quick))
 
     def timed(r: Any, fn: Callable[[Any], Any]) -> Callable[[], None]:
         def run() -> None:

@@ -379,8 +379,9 @@ class RobotRdf(LinkMinimaMixin, FarFieldMixin):
     @property
     def far_margins(self) -> dict[str, float] | None:
         """{link: delta_far [m]}: the one-sided far-field margins of the conservative
-        queries beyond 3 cm (:func:`~.farfield.conservative_shift`), or None where none are
-        calibrated (no far field, or calibrate_margins not called)."""
+        queries beyond 3 cm (:func:`~.farfield.conservative_shift`; a link whose mesh has
+        no table: its near margin, a constant shift), or None where none are calibrated (no
+        far field, or calibrate_margins not called)."""
         if self._far_margins is None:
             return None
         return {n: float(m) for n, m in zip(self.link_names, self._far_margins, strict=True)}
