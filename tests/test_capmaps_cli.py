@@ -150,7 +150,7 @@ def test_base_placement_prints_the_best_bases(built, capsys) -> None:
     out = _json(capsys)
     assert out["candidates"] == 3 and out["tasks"] == 2
     best = out["best"][0]
-    assert best["reach_fraction"] == 1.0 and best["position"][0] == pytest.approx(1.0)
+    assert all(best["reached"]) and best["position"][0] == pytest.approx(1.0)
     assert main(["capmap", "base-placement", "--db", built, "--robot", "ur5", "--grid", "0",
                  "0", "0", "0", "0", "0", "0.1"]) == 2
     assert "at least one --task" in capsys.readouterr().err
@@ -182,7 +182,7 @@ def test_the_panda_builds_queries_and_places(tmp_path, capsys) -> None:
                  str(tmp_path / "task.json"), "--grid", "0", "0", "0", "1", "0", "0", "0.25",
                  "--json"]) == 0
     best = _json(capsys)["best"][0]
-    assert best["reach_fraction"] == 1.0 and best["mean_manipulability"] > 0
+    assert all(best["reached"]) and best["mean_manipulability"] > 0
     # the UR5's database refuses a Panda build of another discretisation
     assert main(["capmap", "build", "--robot", "ur5", "--resolution", "5", "--directions",
                  "8", "--rolls", "1", "--no-progress", "--db", db]) == 2

@@ -180,7 +180,7 @@ def test_base_placement_matches_a_direct_ik_check(url: str) -> None:
                                                 indexing="ij"), -1).reshape(-1, 3)
     ranked = base_placement(store, m, tasks, grid, top=len(grid))
     best, worst = ranked[0], ranked[-1]
-    assert best.reach_fraction == 1.0 and worst.reach_fraction < 1.0
+    assert best.reached.all() and not worst.reached.all()
     assert best.score >= [c for c in ranked if np.allclose(c.position, b_true)][0].score
     assert np.max(best.position_error) < 1e-9 and np.max(best.angle_error) < 1e-6
     # direct check: IK of the exact task poses in the best base's frame, best m per pose
