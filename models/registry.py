@@ -7,171 +7,30 @@ example-robot-data) and, for drivable models, a :class:`RobotInfo` with what a d
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from . import erd
 from .cache import cache_dir, ensure_cache_folder
 from .errors import ModelError, UnknownModelError
+from .model_info import (  # noqa: F401  (KINDS: part of this module's API)
+    _BASE_JOINTS,
+    _PI,
+    KINDS,
+    MODELS_DIR,
+    ModelInfo,
+    RobotInfo,
+    _Converted,
+    _erd,
+    _UraFile,
+)
 
 if TYPE_CHECKING:  # pydrake is imported lazily so that listing models stays cheap
     from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import PackageMap
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.multibody.tree import Frame, ModelInstanceIndex
-
-MODELS_DIR = Path(__file__).resolve().parent
-KINDS = ("arm", "gripper", "base", "mobile_manipulator", "cell", "obstacle", "object")
-_PI = math.pi
-
-
-@dataclass(frozen=True)
-class RobotInfo:
-    """What a driver needs to control one model instance (SI units: rad, m, N m, N)."""
-
-    joint_names: tuple[str, ...]  # controlled joints, in command order
-    base_link: str  # body welded to the parent frame by add_model
-    ee_frame: str | None  # tool frame; None for bases
-    q_home: tuple[float, ...]  # [rad or m] home configuration, within limits
-    kp: tuple[float, ...]  # [N m/rad or N/m] suggested simulated PD gains
-    kd: tuple[float, ...]  # [N m s/rad or N s/m]
-    effort_limits: tuple[float, ...]  # [N m or N]
-    lcm_interface: str  # "panda" (Drake's lcmt_panda_*) or "joint" (URA's joint interface)
-    # "diff_drive" or "omni": the first three joints are the planar base (world x [m], world
-    # y [m], yaw [rad]) and the robot can take body-velocity commands; None for fixed bases.
-    base_type: str | None = None
-
-    def __post_init__(self) -> None:
-        n = len(self.joint_names)
-        for attr in ("q_home", "kp", "kd", "effort_limits"):
-            if len(getattr(self, attr)) != n:
-                raise ValueError(
-                    f"RobotInfo.{attr} has {len(getattr(self, attr))} entries, "
-                    f"expected {n} (one per joint)"
-                )
-        if self.base_type not in (None, "diff_drive", "omni"):
-            raise ValueError(f"base_type must be None, 'diff_drive' or 'omni', got "
-                             f"{self.base_type!r}")
-        if self.base_type is not None and tuple(self.joint_names[:3]) != _BASE_JOINTS:
-            raise ValueError(f"a {self.base_type} base needs joints {_BASE_JOINTS} first")
-        if self.lcm_interface not in ("panda", "joint"):
-            raise ValueError(
-                f"lcm_interface must be 'panda' or 'joint', got {self.lcm_interface!r}"
-            )
-
-
-@dataclass(frozen=True)
-class ModelInfo:
-    """One registry entry.
-
-    ``instances`` maps each drivable model-instance name that ``add_model`` creates to the
-    registry model whose :class:`RobotInfo` applies to it.
-    """
-
-    name: str
-    description: str
-    used_for: str
-    source: str  # "example-robot-data" or "ura"
-    kind: str  # one of KINDS
-    instances: dict[str, str]
-    robot: RobotInfo | None
-    _source: _Source = field(default=None, repr=False, compare=False)  # type: ignore[assignment]
-
-    def path(self) -> Path:
-        """A Drake-loadable file for this model (converting/caching sources if needed)."""
-        path = self._source.resolve()
-        if not path.is_file():
-            raise ModelError(f"model {self.name!r}: file {path} does not exist")
-        return path
-
-    def joint_names(self) -> list[str]:
-        """Controlled joints; scoped ``instance::joint`` for multi-instance models."""
-        if self.robot is not None:
-            return list(self.robot.joint_names)
-        return [
-            f"{inst}::{j}"
-            for inst, model in self.instances.items()
-            for j in robot_info(model).joint_names
-        ]
-
-    def to_dict(self, convert: bool = True) -> dict[str, Any]:
-        """JSON-ready summary.
-
-        ``path`` is null if the file cannot be resolved (e.g. example-robot-data is missing);
-        with ``convert=False`` nothing is converted and a not yet converted model's path is
-        null.
-        """
-        path: Path | None
-        if convert:
-            try:
-                path = self.path()
-            except ModelError:
-                path = None
-        else:
-            path = self._source.peek()
-        return {
-            "name": self.name,
-            "kind": self.kind,
-            "source": self.source,
-            "description": self.description,
-            "used_for": self.used_for,
-            "instances": dict(self.instances),
-            "joint_names": self.joint_names(),
-            "path": None if path is None else str(path),
-        }
-
-
-# ----------------------------------------------------------------------------- sources
-class _Source:
-    """Where a model's file comes from."""
-
-    def resolve(self) -> Path:  # pragma: no cover - interface
-        raise NotImplementedError
-
-    def peek(self) -> Path | None:
-        """The file if it is available without converting anything, else None."""
-        raise NotImplementedError  # pragma: no cover - interface
-
-
-@dataclass(frozen=True)
-class _UraFile(_Source):
-    """A file written in models/; ``requires`` lists erd robots its package URIs refer to."""
-
-    rel: str
-    requires: tuple[str, ...] = ()
-
-    def resolve(self) -> Path:
-        for robot in self.requires:
-            erd.ensure_erd_robot(robot)
-        return MODELS_DIR / self.rel
-
-    def peek(self) -> Path | None:
-        ready = all((cache_dir() / erd.GROUP / r / f"{r}.urdf").is_file() for r in self.requires)
-        return MODELS_DIR / self.rel if ready else None
-
-
-@dataclass(frozen=True)
-class _Converted(_Source):
-    """A URDF generated in the cache (erd robot, or a derived model)."""
-
-    name: str
-    make: Callable[[], Path]
-
-    def resolve(self) -> Path:
-        return self.make()
-
-    def peek(self) -> Path | None:
-        pointer = cache_dir() / erd.GROUP / self.name / f"{self.name}.urdf"
-        return pointer.resolve() if pointer.is_file() else None
-
-
-def _erd(robot: str) -> _Converted:
-    return _Converted(robot, lambda: erd.ensure_erd_robot(robot))
-
 
 OMNI_BASE_URDF = MODELS_DIR / "bases" / "omni_base.urdf"
 _MERGE_VERSION = "1"  # bump when merge_arm_on_base changes its output
@@ -266,7 +125,6 @@ _TIAGO = RobotInfo(
     effort_limits=(2000.0, 39.0, 39.0, 17.86, 17.86, 3.0, 6.6, 6.6),
     lcm_interface="joint",
 )
-_BASE_JOINTS = ("base_x_joint", "base_y_joint", "base_yaw_joint")
 _UR5_OMNI = RobotInfo(
     joint_names=_BASE_JOINTS + _UR5_JOINTS,
     base_link="omni_base_root",
