@@ -31,7 +31,7 @@ import select
 import threading
 import time
 
-from .pty import PtyLink
+from .pty import PtyDevice
 
 STEPS_PER_MM = 200 * 8 / 1.0  # Eq. 1.10 with the board's compiled-in constants
 
@@ -43,12 +43,14 @@ def _ck(body: bytes) -> bytes:
     return b"%02X" % x
 
 
-class CutterEmulator:
+class CutterEmulator(PtyDevice):
     """Emulated cutter board on a pty (module docstring). ``port``: the path the host opens.
 
     Args: stroke_mm, cut_mm [mm]; feed_mm_s, homing_mm_s [mm/s] (raise them to keep tests
     short); start_mm: the cart's physical position at power-up; steps_per_mm (Eq. 1.10).
     """
+
+    THREAD_NAME = "cutter-emulator"
 
     def __init__(self, stroke_mm: float = 30.0, cut_mm: float = 28.0, feed_mm_s: float = 2.5,
                  homing_mm_s: float = 2.0, start_mm: float = 10.0,
@@ -59,7 +61,7 @@ class CutterEmulator:
         self.feed = feed_mm_s * self.spm  # [steps/s]
         self.homing_feed = homing_mm_s * self.spm
         self.start_steps = int(round(start_mm * self.spm))
-        self.link = PtyLink(link_name)
+        super().__init__(link_name)
         self.endstop_ok = True
         self.requests: list[bytes] = []
         self.replies: list[bytes] = []
@@ -67,13 +69,7 @@ class CutterEmulator:
         self._garble = 0
         self._silent = False
         self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._reset_board()
-
-    @property
-    def port(self) -> str:
-        return self.link.path
 
     def _reset_board(self) -> None:
         self.x_steps = self.start_steps if not hasattr(self, "x_steps") else self.x_steps
@@ -90,26 +86,6 @@ class CutterEmulator:
         self._last_reply = b""
         self._buf = bytearray()
         self._t_last = time.monotonic()
-
-    # ------------------------------------------------------------------ life cycle
-    def start(self) -> CutterEmulator:
-        self.link.plug()
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="cutter-emulator", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-        self.link.close()
-
-    def __enter__(self) -> CutterEmulator:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
 
     # ------------------------------------------------------------------ faults
     def inject_stall(self, at_mm: float | None) -> None:

@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .pty import PtyLink
+from .pty import PtyDevice
 
 
 def _xor(text: str) -> int:
@@ -27,8 +27,10 @@ def _xor(text: str) -> int:
     return value
 
 
-class FtSensorEmulator:
+class FtSensorEmulator(PtyDevice):
     """Emulated F/T sensor (module docstring); ``port``: the path the host opens."""
+
+    THREAD_NAME = "ft-emulator"
 
     def __init__(self, wrench: Callable[[float], Sequence[float]], *, rate_hz: float = 500.0,
                  noise_std: float = 0.0, seed: int = 0, link_name: str = "ttyFT") -> None:
@@ -36,36 +38,12 @@ class FtSensorEmulator:
             raise ValueError(f"rate_hz must be in (0, 2000], got {rate_hz!r}")
         self.wrench, self.rate_hz, self.noise_std = wrench, float(rate_hz), float(noise_std)
         self._rng = np.random.default_rng(seed)
-        self.link = PtyLink(link_name)
+        super().__init__(link_name)
         self.sent = 0
         self.error: str | None = None
         self._nan, self._corrupt = False, 0
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._lock = threading.Lock()
 
-    @property
-    def port(self) -> str:
-        return self.link.path
-
-    def start(self) -> FtSensorEmulator:
-        self.link.plug()
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="ft-emulator", daemon=True)
-        self._thread.start()
-        return self
-
-    def close(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-        self.link.close()
-
-    def __enter__(self) -> FtSensorEmulator:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def unplug(self) -> None:
         with self._lock:

@@ -43,7 +43,7 @@ import threading
 import time
 from collections.abc import Callable
 
-from .pty import PtyLink
+from .pty import PtyDevice
 
 SLAVE_ID = 9
 OUT_ADDR, IN_ADDR, N_REGS = 0x03E8, 0x07D0, 3
@@ -68,7 +68,7 @@ def _with_crc(body: bytes) -> bytes:
     return body + bytes([c & 0xFF, c >> 8])
 
 
-class HandEEmulator:
+class HandEEmulator(PtyDevice):
     """Emulated gripper on a pty (module docstring). ``port``: the path the host opens.
 
     Args:
@@ -79,6 +79,8 @@ class HandEEmulator:
         slave_id: Modbus address.
     """
 
+    THREAD_NAME = "hande-emulator"
+
     def __init__(self, object_width: float | None = None, activation_time: float = 0.3,
                  slave_id: int = SLAVE_ID, link_name: str = "ttyHandE",
                  contact_force: Callable[[float], float] | None = None) -> None:
@@ -86,7 +88,7 @@ class HandEEmulator:
         self.contact_force = contact_force
         self.activation_time = activation_time
         self.slave_id = slave_id
-        self.link = PtyLink(link_name)
+        super().__init__(link_name)
         self.out_regs = bytearray(6)
         self.gap = STROKE  # [m]
         self.sta = 0
@@ -98,34 +100,8 @@ class HandEEmulator:
         self._act_t0: float | None = None
         self._released = False
         self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._buf = bytearray()
         self._t_last = time.monotonic()
-
-    @property
-    def port(self) -> str:
-        return self.link.path
-
-    # ------------------------------------------------------------------ life cycle
-    def start(self) -> HandEEmulator:
-        self.link.plug()
-        self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="hande-emulator", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2.0)
-        self.link.close()
-
-    def __enter__(self) -> HandEEmulator:
-        return self.start()
-
-    def __exit__(self, *exc: object) -> None:
-        self.stop()
 
     def inject_fault(self, code: int) -> None:
         with self._lock:

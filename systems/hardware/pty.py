@@ -10,6 +10,7 @@ import os
 import select
 import shutil
 import tempfile
+import threading
 import tty
 
 
@@ -58,3 +59,45 @@ class PtyLink:
     def close(self) -> None:
         self.unplug()
         shutil.rmtree(self._dir, ignore_errors=True)
+
+
+class PtyDevice:
+    """An emulated serial device on a :class:`PtyLink`: a daemon thread runs the subclass's
+    ``_run()`` until ``_stop`` is set. ``start()`` plugs the link and starts the thread,
+    ``stop()`` (alias ``close()``) joins it and removes the link; usable as a context manager.
+    ``port``: the path the host opens."""
+
+    THREAD_NAME = "pty-device"
+
+    def __init__(self, link_name: str) -> None:
+        self.link = PtyLink(link_name)
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    @property
+    def port(self) -> str:
+        return self.link.path
+
+    def _run(self) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def start(self):  # -> the subclass
+        self.link.plug()
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name=self.THREAD_NAME, daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        self.link.close()
+
+    close = stop
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
