@@ -68,22 +68,13 @@ from typing import Any
 import numpy as np
 
 from ura.benchmarks.rdf_drake import DrakeBaseline  # also imported from here by bench ca
+from ura.systems.rdf.tables import best_ms as _best_ms
 
 ORDERS = (8, 12, 16)
 TARGET_MAE_MM = {8: 8.0, 12: 6.0, 16: 4.0}
 Q_LO = np.array([-2.8, -1.7, -2.8, -3.0, -2.8, 0.0, -2.8])
 Q_HI = np.array([2.8, 1.7, 2.8, -0.1, 2.8, 3.7, 2.8])
 WORKSPACE = (np.array([-0.8, -0.8, -0.1]), np.array([0.8, 0.8, 1.2]))  # [m]
-
-
-def _best_ms(fn: Callable[[], Any], passes: int) -> float:
-    fn()
-    best = np.inf
-    for _ in range(passes):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best * 1e3
 
 
 def _paired_best_ms(fa: Callable[[], Any], fb: Callable[[], Any], passes: int

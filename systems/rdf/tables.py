@@ -52,7 +52,7 @@ from . import baselines as bl
 from .meshes import MeshSdf
 
 __all__ = ["METHOD_LABELS", "THESIS_TABLE_3_6", "THESIS_TABLE_3_6_NOTES", "THESIS_TABLE_3_7",
-           "table_3_6", "table_3_7", "thesis_tables"]
+           "best_ms", "table_3_6", "table_3_7", "thesis_tables"]
 
 # Table 3.6: order -> N -> (sphere max, mean [m], time [ms], ellipsoid max, mean, time)
 THESIS_TABLE_3_6 = {
@@ -118,7 +118,8 @@ VOXEL_PAD = 0.05  # [m] the voxel grids cover each link's box grown by this
 VOXEL_OUTER = (0.03, 0.45)  # [m] spacing and pad of the coarse outer grid (both levels)
 
 
-def _best_ms(fn: Callable[[], Any], passes: int) -> float:
+def best_ms(fn: Callable[[], Any], passes: int) -> float:
+    """Best-of-``passes`` wall-clock time of ``fn()`` [ms], after one warm-up call."""
     fn()
     best = np.inf
     for _ in range(passes):
@@ -179,7 +180,7 @@ def table_3_6(load: Callable[[int, str], Any], q: np.ndarray, orders: tuple[int,
                     rdf.clear_cache()
                     rdf.query(q, p)
 
-                ms = _best_ms(one, passes if n_t <= 10_000 else 1) * n / n_t
+                ms = best_ms(one, passes if n_t <= 10_000 else 1) * n / n_t
                 row[pr] = {"max_m": float(e.max()), "mean_m": float(e.mean()), "time_ms": ms}
             row["ellipsoid_over_sphere_time_ratio"] = (row["ellipsoid"]["time_ms"]
                                                         / row["sphere"]["time_ms"])
@@ -328,7 +329,7 @@ def table_3_7(load: Callable[[int], Any], q_list: np.ndarray, resolutions: tuple
                     r.clear_cache()
                 fn(q_list[0], p0)
 
-            rows.append(_row(method, res, label, n_env_res, err, _best_ms(one, passes)))
+            rows.append(_row(method, res, label, n_env_res, err, best_ms(one, passes)))
     return rows
 
 
