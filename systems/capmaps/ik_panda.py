@@ -34,19 +34,13 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels_panda as _k
+from .kinematics import rigid_inverse as _rigid_inv
 from .spec import CapmapInputError, RobotKinematics, robot_kinematics
 
 __all__ = ["EPS_RESIDUAL", "EPS_SINGULAR", "panda_ik", "panda_params", "panda_solve_grid"]
 
 EPS_SINGULAR = 1e-9  # [m or unitless] degenerate geometry below this is rejected
 EPS_RESIDUAL = 1e-9  # max entry error of FK(q) vs the target [m, unitless]
-
-
-def _rigid_inv(X: np.ndarray) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, :3] = X[:3, :3].T
-    out[:3, 3] = -X[:3, :3].T @ X[:3, 3]
-    return out
 
 
 def panda_params(robot: str | RobotKinematics = "panda", *, eps_singular: float = EPS_SINGULAR,

@@ -39,6 +39,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _kernels_ur as _k
+from .kinematics import rigid_inverse as _rigid_inv
 from .spec import CapmapInputError, RobotKinematics, robot_kinematics
 
 __all__ = [
@@ -54,13 +55,6 @@ __all__ = [
 EPS_WRIST = 1e-6  # |sin theta5| below this: wrist singularity, branch rejected
 EPS_SHOULDER = 1e-9  # [m] wrist centre / frame-4 origin on a joint axis: rejected
 EPS_RESIDUAL = 1e-9  # max entry error of FK(q) vs the target [m, unitless]
-
-
-def _rigid_inv(X: np.ndarray) -> np.ndarray:
-    out = np.eye(4)
-    out[:3, :3] = X[:3, :3].T
-    out[:3, 3] = -X[:3, :3].T @ X[:3, 3]
-    return out
 
 
 def _kin(robot: str | RobotKinematics) -> RobotKinematics:

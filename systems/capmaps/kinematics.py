@@ -19,7 +19,16 @@ import numpy as np
 from . import _kernels_kin as _k
 from .spec import CapmapInputError, RobotKinematics, robot_kinematics
 
-__all__ = ["body_jacobian", "dh_joint_frames", "fk", "manipulability", "poe_model"]
+__all__ = ["body_jacobian", "dh_joint_frames", "fk", "manipulability", "poe_model",
+           "rigid_inverse"]
+
+
+def rigid_inverse(X: np.ndarray) -> np.ndarray:
+    """(4, 4) inverse of a rigid transform X (4, 4): [R^T, -R^T p]."""
+    out = np.eye(4)
+    out[:3, :3] = X[:3, :3].T
+    out[:3, 3] = -X[:3, :3].T @ X[:3, 3]
+    return out
 
 
 def _std_dh(theta, d, a, alpha):
