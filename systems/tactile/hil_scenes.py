@@ -165,15 +165,21 @@ class LatchedPlug(_OnCable):
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"LatchedPlug.{name} must be finite and > 0, got {v!r}")
 
-    def shear(self, gap: float, x_wrist: float | None = None) -> float:
-        """Pad shear u [m] at jaw gap [m] and wrist x [m] (default: now). Updates where the
-        plug was gripped: while the pads do not press it, the grip point follows the wrist."""
+    def _travel(self, gap: float, x_wrist: float | None) -> tuple[float, float]:
+        """(wrist travel [m] since the pads last gripped, normal force [N]) at jaw gap [m]
+        and wrist x [m] (default: now); while the pads do not press, the grip point follows
+        the wrist."""
         x = float(self.wrist_q()[0]) if x_wrist is None else float(x_wrist)
         F_n = float(self.force(gap))
         with self._lock:
             if F_n <= 0 or self._x_grip is None:
                 self._x_grip = x
-            travel = x - self._x_grip
+            return x - self._x_grip, F_n
+
+    def shear(self, gap: float, x_wrist: float | None = None) -> float:
+        """Pad shear u [m] at jaw gap [m] and wrist x [m] (default: now). Updates where the
+        plug was gripped: while the pads do not press it, the grip point follows the wrist."""
+        travel, F_n = self._travel(gap, x_wrist)
         u = travel * self.latch_stiffness / (self.latch_stiffness + 2.0 * self.k_shear)
         u_slip = self.mu * F_n / self.k_shear  # Coulomb: 2 k_s u <= 2 mu F_n
         return float(np.clip(u, -u_slip, u_slip))
@@ -220,12 +226,7 @@ class HoseOnPin(LatchedPlug):
         the grasp; capped by the Coulomb grip."""
         from ura.systems.hose.fit import series_force
 
-        x = float(self.wrist_q()[0]) if x_wrist is None else float(x_wrist)
-        F_n = float(self.force(gap))
-        with self._lock:
-            if F_n <= 0 or self._x_grip is None:
-                self._x_grip = x
-            travel = x - self._x_grip
+        travel, F_n = self._travel(gap, x_wrist)
         F = float(series_force(travel - self.engage, self.k_unit, 2.0 * self.k_shear)) \
             if self.k_unit > 0 else 0.0
         u = F / (2.0 * self.k_shear)
