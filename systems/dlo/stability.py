@@ -229,22 +229,16 @@ def _integrate(x: np.ndarray, v: np.ndarray, pa: np.ndarray, idx: np.ndarray, ap
                     finite = finite and math.isfinite(x[i, j])
             el = elastic_energy(x, pa, idx, ap) if finite else np.inf
             mech = kin + el + m * grav * zsum
-            if bad or not math.isfinite(mech) or mech > e_limit:
-                if r < R:  # the failing sample (energies non-finite where the state is)
-                    rec[r, 0] = k * dt
-                    rec[r, 1] = kin
-                    rec[r, 2] = el
-                    rec[r, 3] = m * grav * zsum
-                    rec[r, 4] = diss
-                    rec[r, 5:8] = x[n - 1]
-                return k, True, rec[: r + 1]
-            if r < R:
+            if r < R:  # (a failing sample too: energies non-finite where the state is)
                 rec[r, 0] = k * dt
                 rec[r, 1] = kin
                 rec[r, 2] = el
                 rec[r, 3] = m * grav * zsum
                 rec[r, 4] = diss
                 rec[r, 5:8] = x[n - 1]
+            if bad or not math.isfinite(mech) or mech > e_limit:
+                return k, True, rec[: r + 1]
+            if r < R:
                 r += 1
         if k == steps:
             break
